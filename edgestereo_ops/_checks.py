@@ -1,0 +1,126 @@
+"""Argument checks shared by the native ops and their pure-torch references.
+
+Both backends raise the same errors with the same messages, so a model behaves the
+same whichever backend it runs on. Each message names the argument and says what was
+expected and what was given.
+"""
+from __future__ import annotations
+
+import torch
+
+FLOAT_DTYPES = (torch.float32, torch.float64)
+
+
+def check_tensor(name: str, t, ndim: int | tuple[int, ...], layout: str) -> None:
+    """A floating tensor (float32/float64) with `ndim` dimensions (`layout` names them)."""
+    if not isinstance(t, torch.Tensor):
+        raise TypeError(f"{name}: expected a torch.Tensor, got {type(t).__name__}")
+    ndims = (ndim,) if isinstance(ndim, int) else ndim
+    if t.dim() not in ndims:
+        raise ValueError(
+            f"{name}: expected a {' or '.join(f'{n}-D' for n in ndims)} tensor {layout}, "
+            f"got shape {tuple(t.shape)}"
+        )
+    if t.dtype not in FLOAT_DTYPES:
+        raise TypeError(f"{name}: expected dtype float32 or float64, got {t.dtype}")
+
+
+def check_same(name_a: str, a: torch.Tensor, name_b: str, b: torch.Tensor, shape: bool = True) -> None:
+    """Same dtype and device (and shape, unless `shape=False`)."""
+    if a.dtype != b.dtype:
+        raise TypeError(f"{name_b}: expected the dtype of {name_a} ({a.dtype}), got {b.dtype}")
+    if a.device != b.device:
+        raise ValueError(f"{name_b}: expected the device of {name_a} ({a.device}), got {b.device}")
+    if shape and a.shape != b.shape:
+        raise ValueError(
+            f"{name_b}: expected the shape of {name_a} {tuple(a.shape)}, got {tuple(b.shape)}"
+        )
+
+
+def check_int(name: str, v, minimum: int | None = None) -> int:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise TypeError(f"{name}: expected an int, got {type(v).__name__}")
+    if minimum is not None and v < minimum:
+        raise ValueError(f"{name}: expected an int >= {minimum}, got {v}")
+    return v
+
+
+def check_correlation_args(left, right, max_disp, min_disp, stride, groups) -> None:
+    check_tensor("left", left, 4, "[B, C, H, W]")
+    check_tensor("right", right, 4, "[B, C, H, W]")
+    check_same("left", left, "right", right)
+    check_int("max_disp", max_disp)
+    check_int("min_disp", min_disp)
+    check_int("stride", stride, 1)
+    check_int("groups", groups, 1)
+    if max_disp < min_disp:
+        raise ValueError(f"max_disp: expected max_disp >= min_disp ({min_disp}), got {max_disp}")
+    channels = left.shape[1]
+    if channels % groups != 0:
+        raise ValueError(
+            f"groups: expected a divisor of the channel count C = {channels}, got {groups}"
+        )
+    if channels == 0:
+        raise ValueError("left: expected at least one channel (C >= 1), got C = 0")
+
+
+def num_displacements(max_disp: int, min_disp: int, stride: int) -> int:
+    return (max_disp - min_disp) // stride + 1
+
+
+PADDING_MODES = ("zeros", "border")
+
+
+def check_warp_args(features, disparity, padding_mode) -> torch.Tensor:
+    """Returns the disparity as [B, 1, H, W] (a [B, H, W] disparity is accepted)."""
+    check_tensor("features", features, 4, "[B, C, H, W]")
+    check_tensor("disparity", disparity, (3, 4), "[B, 1, H, W] or [B, H, W]")
+    if disparity.dim() == 3:
+        disparity = disparity.unsqueeze(1)
+    if disparity.shape[1] != 1:
+        raise ValueError(
+            f"disparity: expected one channel [B, 1, H, W], got shape {tuple(disparity.shape)}"
+        )
+    check_same("features", features, "disparity", disparity, shape=False)
+    b, _, h, w = features.shape
+    if tuple(disparity.shape) != (b, 1, h, w):
+        raise ValueError(
+            f"disparity: expected shape {(b, 1, h, w)} to match features {tuple(features.shape)}, "
+            f"got {tuple(disparity.shape)}"
+        )
+    if padding_mode not in PADDING_MODES:
+        raise ValueError(f"padding_mode: expected one of {PADDING_MODES}, got {padding_mode!r}")
+    return disparity
+
+
+REDUCTIONS = ("mean", "sum", "none")
+
+
+def check_smoothness_args(disparity, edge, beta, mask, reduction) -> None:
+    check_tensor("disparity", disparity, 4, "[B, 1, H, W]")
+    if disparity.shape[1] != 1:
+        raise ValueError(
+            f"disparity: expected one channel [B, 1, H, W], got shape {tuple(disparity.shape)}"
+        )
+    check_tensor("edge", edge, 4, "[B, 1, H, W]")
+    check_same("disparity", disparity, "edge", edge)
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)):
+        raise TypeError(f"beta: expected a float, got {type(beta).__name__}")
+    if not beta >= 0:  # also rejects NaN
+        raise ValueError(f"beta: expected beta >= 0, got {beta}")
+    if reduction not in REDUCTIONS:
+        raise ValueError(f"reduction: expected one of {REDUCTIONS}, got {reduction!r}")
+    if mask is not None:
+        if not isinstance(mask, torch.Tensor):
+            raise TypeError(f"mask: expected a torch.Tensor or None, got {type(mask).__name__}")
+        if mask.shape != disparity.shape:
+            raise ValueError(
+                f"mask: expected the shape of disparity {tuple(disparity.shape)}, "
+                f"got {tuple(mask.shape)}"
+            )
+        if mask.device != disparity.device:
+            raise ValueError(
+                f"mask: expected the device of disparity ({disparity.device}), got {mask.device}"
+            )
+        if mask.dtype != torch.bool and not mask.dtype.is_floating_point:
+            raise TypeError(f"mask: expected a bool or floating tensor, got {mask.dtype}")

@@ -1,0 +1,116 @@
+"""Pure-torch reference versions of the three ops.
+
+Written for clarity, not speed: they are the oracle every kernel is tested against,
+the fallback on devices without a kernel (CUDA, MPS), and the ``ops="reference"``
+backend of the ``edgestereo`` model. Semantics, argument checks and error messages
+are the same as those of the native ops in :mod:`edgestereo_ops`; the formulas are
+documented there.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+from ._checks import (
+    check_correlation_args,
+    check_smoothness_args,
+    check_warp_args,
+)
+
+__all__ = ["correlation1d", "disparity_warp", "edge_aware_smoothness"]
+
+
+def correlation1d(
+    left: torch.Tensor,
+    right: torch.Tensor,
+    max_disp: int,
+    min_disp: int = 0,
+    stride: int = 1,
+    groups: int = 1,
+) -> torch.Tensor:
+    """out[b, (g,) i, y, x] = mean_c left[b, c, y, x] * right[b, c, y, x - d_i], 0 off the row."""
+    check_correlation_args(left, right, max_disp, min_disp, stride, groups)
+    b, c, h, w = left.shape
+    lg = left.reshape(b, groups, c // groups, h, w)
+    rg = right.reshape(b, groups, c // groups, h, w)
+    planes = []
+    for d in range(min_disp, max_disp + 1, stride):
+        # Pixels x whose partner x - d lies inside [0, W).
+        lo, hi = max(d, 0), min(w, w + d)
+        if lo < hi:
+            prod = (lg[..., lo:hi] * rg[..., lo - d : hi - d]).mean(dim=2)
+            planes.append(F.pad(prod, (lo, w - hi)))
+        else:
+            planes.append(left.new_zeros(b, groups, h, w))
+    out = torch.stack(planes, dim=2)  # [B, G, D, H, W]
+    return out[:, 0] if groups == 1 else out
+
+
+def disparity_warp(
+    features: torch.Tensor,
+    disparity: torch.Tensor,
+    padding_mode: str = "zeros",
+    return_mask: bool = False,
+):
+    """Linear interpolation of each row of ``features`` at x - disparity (a gather)."""
+    disparity = check_warp_args(features, disparity, padding_mode)
+    b, c, h, w = features.shape
+    x = torch.arange(w, dtype=features.dtype, device=features.device).view(1, 1, 1, w)
+    xs = x - disparity  # [B, 1, H, W]
+    finite = torch.isfinite(xs)
+    if padding_mode == "border":
+        xs = xs.clamp(0, max(w - 1, 0))
+    # A non-finite or far-away position must never become an index: park it two
+    # pixels off the row, where both taps are invalid (its gradient is 0 there).
+    xs = torch.where(finite, xs, torch.full_like(xs, -2.0)).clamp(-2.0, w + 1.0)
+    x0f = torch.floor(xs)
+    wgt = xs - x0f
+    x0 = x0f.long()
+    x1 = x0 + 1
+    v0 = (x0 >= 0) & (x0 < w)
+    v1 = (x1 >= 0) & (x1 < w)
+    if w > 0:
+        f0 = torch.gather(features, 3, x0.clamp(0, w - 1).expand(b, c, h, w))
+        f1 = torch.gather(features, 3, x1.clamp(0, w - 1).expand(b, c, h, w))
+        out = (1 - wgt) * f0 * v0 + wgt * f1 * v1
+    else:
+        out = features.clone()
+    if not return_mask:
+        return out
+    mask = finite & (xs >= 0) & (xs <= w - 1)
+    return out, mask.to(features.dtype)
+
+
+def edge_aware_smoothness(
+    disparity: torch.Tensor,
+    edge: torch.Tensor,
+    beta: float = 2.0,
+    mask: torch.Tensor | None = None,
+    reduction: str = "mean",
+) -> torch.Tensor:
+    """(1/N) sum |dx d| exp(-beta |dx E|) + |dy d| exp(-beta |dy E|) over terms inside the image."""
+    check_smoothness_args(disparity, edge, beta, mask, reduction)
+    tx = (disparity[..., :, 1:] - disparity[..., :, :-1]).abs() * torch.exp(
+        -beta * (edge[..., :, 1:] - edge[..., :, :-1]).abs()
+    )
+    ty = (disparity[..., 1:, :] - disparity[..., :-1, :]).abs() * torch.exp(
+        -beta * (edge[..., 1:, :] - edge[..., :-1, :]).abs()
+    )
+    if mask is not None:
+        valid = mask.bool()
+        # Masked-out terms do not exist (torch.where, so that whatever an invalid
+        # pixel holds, even NaN, does not leak into the loss).
+        tx = torch.where(valid[..., :, 1:] & valid[..., :, :-1], tx, torch.zeros_like(tx))
+        ty = torch.where(valid[..., 1:, :] & valid[..., :-1, :], ty, torch.zeros_like(ty))
+    # Per pixel: its x-term (to the right neighbour) plus its y-term (to the one below).
+    per_pixel = F.pad(tx, (0, 1)) + F.pad(ty, (0, 0, 0, 1))
+    if reduction == "none":
+        return per_pixel
+    total = per_pixel.sum()
+    if reduction == "sum":
+        return total
+    n = valid.sum() if mask is not None else disparity.numel()
+    if mask is not None:
+        # An all-invalid mask gives 0, not 0/0.
+        return total / n.clamp(min=1).to(total.dtype)
+    return total / max(n, 1)
