@@ -1,0 +1,76 @@
+#include "isa.h"
+
+#include <atomic>
+#include <cstdlib>
+
+#include <c10/util/Exception.h>
+
+namespace edgestereo {
+namespace {
+
+Isa parse(const std::string& name, bool* ok) {
+  *ok = true;
+  if (name == "portable") return Isa::portable;
+  if (name == "avx2") return Isa::avx2;
+  if (name == "avx512") return Isa::avx512;
+  *ok = false;
+  return Isa::portable;
+}
+
+Isa detect() {
+  // __builtin_cpu_supports also checks that the OS saves the wider registers.
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+      __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
+      __builtin_cpu_supports("fma")) {
+    return Isa::avx512;
+  }
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return Isa::avx2;
+  return Isa::portable;
+}
+
+Isa initial() {
+  Isa best = detect();
+  const char* env = std::getenv("EDGESTEREO_OPS_ISA");
+  if (env == nullptr || *env == '\0') return best;
+  bool ok = false;
+  Isa wanted = parse(env, &ok);
+  // An unknown or unsupported request must not crash the import: fall back to the
+  // best path (cpu_capability() then shows what runs).
+  if (!ok || static_cast<int>(wanted) > static_cast<int>(best)) return best;
+  return wanted;
+}
+
+std::atomic<int>& active() {
+  static std::atomic<int> value{static_cast<int>(initial())};
+  return value;
+}
+
+}  // namespace
+
+Isa best_supported_isa() {
+  static const Isa best = detect();
+  return best;
+}
+
+Isa active_isa() { return static_cast<Isa>(active().load(std::memory_order_relaxed)); }
+
+const char* isa_name(Isa isa) {
+  switch (isa) {
+    case Isa::avx512: return "avx512";
+    case Isa::avx2: return "avx2";
+    default: return "portable";
+  }
+}
+
+std::string set_active_isa(const std::string& name) {
+  bool ok = false;
+  Isa wanted = parse(name, &ok);
+  TORCH_CHECK_VALUE(ok, "isa: expected one of 'portable', 'avx2', 'avx512', got '", name, "'");
+  TORCH_CHECK_VALUE(static_cast<int>(wanted) <= static_cast<int>(best_supported_isa()),
+                    "isa: '", name, "' is not supported by this CPU (best: '",
+                    isa_name(best_supported_isa()), "')");
+  return isa_name(static_cast<Isa>(active().exchange(static_cast<int>(wanted))));
+}
+
+}  // namespace edgestereo

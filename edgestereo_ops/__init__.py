@@ -1,0 +1,22 @@
+"""Fast CPU stereo-matching ops for PyTorch.
+
+Each op is a dispatcher op (``torch.ops.edgestereo_ops.*``) with a hand-written CPU
+kernel, a fake kernel for ``torch.compile``/``torch.export`` and an autograd formula;
+on other devices the public functions fall back to the pure-torch references in
+:mod:`edgestereo_ops.reference`.
+"""
+from . import reference
+from ._lib import best_cpu_capability, cpu_capability, force_cpu_capability, set_cpu_capability
+from .correlation import Correlation1d, correlation1d
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "correlation1d",
+    "Correlation1d",
+    "cpu_capability",
+    "best_cpu_capability",
+    "set_cpu_capability",
+    "force_cpu_capability",
+    "reference",
+]
