@@ -1,0 +1,252 @@
+"""EdgeStereo (Song et al.): the whole network, layer names as in the paper's Table 1.
+
+Data flow (channels at ``width = 1``, resolution relative to the input)::
+
+    left, right [B, 3, H, W] --replicate pad--> multiple of 8
+      stem (shared, both views in one batch): conv1_1 (1/2, 64), conv1_2 (64), conv1_3 (128)
+      edge branch (left only): ... -> conv_edge (128, 1/2) -> edge_score -> edge_map
+      matching: conv_trans, corr_1d (97), pool_corr (225, 1/4), conv_edge_trans (64) -> 289
+      encoder: res2_* .. res5_*, disp_conv5_4 (512, 1/8)
+      decoder: disp_deconv* -> disp_conv6 -> disp_{s0}   (s0 = 2, 4, 8 for RP_2, RP_4, RP_8)
+      residual pyramid: rp{s} for s = s0 / 2 .. 1: disp_{s} = up(disp_{2s}) + disp_res_{s}
+
+Choices where the paper is silent (each explained where it is made):
+
+- Padding: the input is padded on the bottom and right to a multiple of 8 (the encoder's
+  1/8), by replicating the last row/column, and every output is cropped back. Padding
+  only the bottom/right keeps pixel coordinates, so a disparity (a difference of x
+  coordinates) is unchanged, and every pixel x of the left image still finds its
+  match x - d (d >= 0) inside the original right image. Replication rather than zeros
+  puts no artificial step at the border for the edge branch to fire on.
+- ``pool_corr`` is a 3x3 stride-2 average pool (see :mod:`.matching`).
+- The 1/2 and 1/4 features of the residual steps come from conv1_3 (see :mod:`.pyramid`).
+- Both views go through the shared stem as one batch, so BatchNorm normalises them
+  with the same statistics and the correlation compares like with like.
+- Every resize follows the strided convolutions' pixel grid (see :mod:`.layers`).
+
+Output shapes for an input ``[B, 3, H, W]`` (any H, W >= 1): the disparity at scale 1/s
+is ``[B, 1, ceil(H / s), ceil(W / s)]``, in pixels of that scale; the edge map and its
+logits are ``[B, 1, ceil(H / 2), ceil(W / 2)]``.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from .backend import OpsBackend, get_backend
+from .edge_branch import EdgeBranch
+from .encoder_decoder import Decoder, Encoder
+from .layers import ConvBlock, Correlation1d, DisparityWarp, scaled
+from .matching import MatchingModule
+from .pyramid import ResidualStep
+
+PYRAMIDS = {"RP_2": 2, "RP_4": 4, "RP_8": 8}
+PAD_MULTIPLE = 8  # the encoder's coarsest resolution, 1/8
+
+# A network small enough for tests, demos and CI: 1/8 of the channels, one bottleneck per
+# ResNet stage, the correlation range of the paper. Every layer of the full model is there.
+TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 1, 1, 1))
+
+
+def tiny_config(**overrides) -> dict:
+    """The keyword arguments of the ``tiny`` preset (see :data:`TINY`), with ``overrides``."""
+    unknown = set(overrides) - set(TINY) - {"ops"}
+    if unknown:
+        raise TypeError(f"tiny_config: unknown argument(s) {sorted(unknown)}")
+    return {**TINY, **overrides}
+
+
+class Stem(nn.Module):
+    """Shared feature extraction: ``Tensor[N, 3, H, W] -> Tensor[N, 128 w, H / 2, W / 2]``."""
+
+    def __init__(self, width: float = 1.0):
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        self.conv1_1 = ConvBlock(3, s(64), stride=2)
+        self.conv1_2 = ConvBlock(s(64), s(64))
+        self.conv1_3 = ConvBlock(s(64), s(128))
+        self.out_channels = s(128)
+
+    def forward(self, x):
+        return self.conv1_3(self.conv1_2(self.conv1_1(x)))
+
+
+def _check_config(pyramid, max_disp, use_edge, width, blocks):
+    if pyramid not in PYRAMIDS:
+        raise ValueError(f"pyramid: expected one of {tuple(PYRAMIDS)}, got {pyramid!r}")
+    if isinstance(max_disp, bool) or not isinstance(max_disp, int) or max_disp < 0:
+        raise ValueError(f"max_disp: expected an int >= 0, got {max_disp!r}")
+    if not isinstance(use_edge, bool):
+        raise TypeError(f"use_edge: expected a bool, got {type(use_edge).__name__}")
+    if isinstance(width, bool) or not isinstance(width, (int, float)) or not width > 0:
+        raise ValueError(f"width: expected a number > 0, got {width!r}")
+    blocks = tuple(blocks)
+    if len(blocks) != 4 or any(isinstance(n, bool) or not isinstance(n, int) or n < 1
+                               for n in blocks):
+        raise ValueError(f"blocks: expected 4 ints >= 1 (res2..res5), got {blocks!r}")
+    return blocks
+
+
+def _check_images(left, right):
+    for name, t in (("left", left), ("right", right)):
+        if not isinstance(t, torch.Tensor):
+            raise TypeError(f"{name}: expected a torch.Tensor, got {type(t).__name__}")
+        if t.dim() != 4 or t.shape[1] != 3:
+            raise ValueError(f"{name}: expected an image batch [B, 3, H, W], got shape "
+                             f"{tuple(t.shape)}")
+        if not t.dtype.is_floating_point:
+            raise TypeError(f"{name}: expected a floating-point tensor, got {t.dtype}")
+        if t.shape[0] == 0 or t.shape[2] == 0 or t.shape[3] == 0:
+            raise ValueError(f"{name}: expected B, H, W >= 1, got shape {tuple(t.shape)}")
+    if right is not None and right.shape != left.shape:
+        raise ValueError(f"right: expected the shape of left {tuple(left.shape)}, "
+                         f"got {tuple(right.shape)}")
+    if right is not None and (right.dtype != left.dtype or right.device != left.device):
+        raise TypeError(f"right: expected the dtype and device of left ({left.dtype}, "
+                        f"{left.device}), got ({right.dtype}, {right.device})")
+
+
+def _pad(x):
+    h, w = x.shape[-2:]
+    ph, pw = -h % PAD_MULTIPLE, -w % PAD_MULTIPLE
+    return F.pad(x, (0, pw, 0, ph), mode="replicate") if ph or pw else x
+
+
+def _crop(x, h, w, scale):
+    return x[..., : -(-h // scale), : -(-w // scale)]
+
+
+class EdgeStereo(nn.Module):
+    """EdgeStereo with a residual pyramid ``pyramid`` ("RP_2", "RP_4" = the paper's final
+    model, "RP_8"), correlation displacements ``0..max_disp`` at 1/2, the edge branch and
+    edge feature embedding (``use_edge=False``: the paper's baseline, hybrid of 225
+    channels), channels scaled by ``width`` (never below 1), ``blocks`` bottlenecks per
+    ResNet stage (res2..res5; the edge branch's conv2..conv4 use the first three), and
+    correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
+
+    ``forward(left, right)``: ``Tensor[B, 3, H, W]`` x 2 (any H, W) -> dict:
+
+    - ``disparities``: list coarse -> fine of ``Tensor[B, 1, ceil(H/s), ceil(W/s)]``, each in
+      pixels of its own scale 1/s; ``scales``: the list of s (e.g. ``[4, 2, 1]`` for RP_4);
+    - ``disparity``: the full-resolution one (``disparities[-1]``, ``Tensor[B, 1, H, W]``);
+    - ``edge``: sigmoid edge map ``Tensor[B, 1, ceil(H/2), ceil(W/2)]``, ``edge_logits`` its
+      logits, ``edge_side_logits`` the four side outputs' logits (same shape), for RCF deep
+      supervision; all ``None`` when ``use_edge=False``.
+
+    The same dict is returned in train and eval mode.
+    """
+
+    def __init__(self, pyramid: str = "RP_4", max_disp: int = 96, use_edge: bool = True,
+                 width: float = 1.0, blocks=(3, 4, 6, 3), ops: "str | OpsBackend" = "native"):
+        super().__init__()
+        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks)
+        self.config = dict(pyramid=pyramid, max_disp=max_disp, use_edge=use_edge,
+                           width=width, blocks=blocks)
+        self.backend = get_backend(ops)
+        coarsest = PYRAMIDS[pyramid]
+        self.scales = [coarsest >> i for i in range(coarsest.bit_length())]  # e.g. [4, 2, 1]
+
+        self.stem = Stem(width)
+        self.edge = EdgeBranch(width, blocks[:3]) if use_edge else None
+        self.matching = MatchingModule(self.backend, max_disp, use_edge, width)
+        self.encoder = Encoder(self.matching.out_channels, width, blocks)
+        self.decoder = Decoder(coarsest, width)
+        for s in self.scales[1:]:
+            self.add_module(f"rp{s}", ResidualStep(s, self.backend, width))
+        self._init_weights()
+
+    @classmethod
+    def tiny(cls, **overrides) -> "EdgeStereo":
+        """The ``tiny`` preset (:data:`TINY`: RP_4, width 1/8, one bottleneck per stage)."""
+        return cls(**tiny_config(**overrides))
+
+    def _init_weights(self):
+        for m in self.modules():
+            if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
+                nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+                if m.bias is not None:
+                    nn.init.zeros_(m.bias)
+            elif isinstance(m, nn.BatchNorm2d):
+                nn.init.ones_(m.weight)
+                nn.init.zeros_(m.bias)
+
+    # -- op backend ------------------------------------------------------------------
+    @property
+    def ops(self) -> str:
+        return self.backend.name
+
+    def set_ops(self, ops: "str | OpsBackend") -> "EdgeStereo":
+        """Switches every op of the model to another backend (same weights)."""
+        self.backend = get_backend(ops)
+        for m in self.modules():
+            if isinstance(m, (Correlation1d, DisparityWarp)):
+                m.backend = self.backend
+        return self
+
+    # -- parameter groups for the three training stages ---------------------------------
+    def stem_modules(self) -> list[nn.Module]:
+        return [self.stem]
+
+    def edge_modules(self) -> list[nn.Module]:
+        """The edge branch (empty without it). ``conv_edge_trans``, the edge feature
+        embedding, belongs to the disparity branch: it is trained with it in stage 2."""
+        return [] if self.edge is None else [self.edge]
+
+    def disparity_modules(self) -> list[nn.Module]:
+        return [self.matching, self.encoder, self.decoder] + [
+            getattr(self, f"rp{s}") for s in self.scales[1:]]
+
+    def stem_parameters(self) -> list[nn.Parameter]:
+        return [p for m in self.stem_modules() for p in m.parameters()]
+
+    def edge_parameters(self) -> list[nn.Parameter]:
+        return [p for m in self.edge_modules() for p in m.parameters()]
+
+    def disparity_parameters(self) -> list[nn.Parameter]:
+        return [p for m in self.disparity_modules() for p in m.parameters()]
+
+    # -- forward ---------------------------------------------------------------------
+    def _edge_outputs(self, conv1_3a, h, w):
+        if self.edge is None:
+            return {"edge": None, "edge_logits": None, "edge_side_logits": None}, None
+        e = self.edge(conv1_3a)
+        return {
+            "edge": _crop(e["edge"], h, w, 2),
+            "edge_logits": _crop(e["logits"], h, w, 2),
+            "edge_side_logits": [_crop(t, h, w, 2) for t in e["side_logits"]],
+        }, e["features"]
+
+    def forward_edge(self, left: torch.Tensor) -> dict:
+        """Stem + edge branch only (training stage 1): ``Tensor[B, 3, H, W]`` -> dict with
+        ``edge``, ``edge_logits``, ``edge_side_logits`` as in :meth:`forward`."""
+        _check_images(left, None)
+        if self.edge is None:
+            raise RuntimeError("forward_edge: this model was built with use_edge=False")
+        h, w = left.shape[-2:]
+        out, _ = self._edge_outputs(self.stem(_pad(left)), h, w)
+        return out
+
+    def forward(self, left: torch.Tensor, right: torch.Tensor) -> dict:
+        _check_images(left, right)
+        h, w = left.shape[-2:]
+        conv1_3 = self.stem(torch.cat([_pad(left), _pad(right)]))  # [2B, 128w, Hp/2, Wp/2]
+        out, conv_edge = self._edge_outputs(conv1_3[: left.shape[0]], h, w)
+        disp = self.decoder(self.encoder(self.matching(conv1_3, conv_edge)))
+        disparities = [disp]
+        for s in self.scales[1:]:
+            disp = getattr(self, f"rp{s}")(conv1_3, disp)
+            disparities.append(disp)
+        disparities = [_crop(d, h, w, s) for d, s in zip(disparities, self.scales)]
+        out.update(disparities=disparities, scales=list(self.scales),
+                   disparity=disparities[-1])
+        return out
+
+    def extra_repr(self):
+        c = self.config
+        return (f"pyramid={c['pyramid']!r}, max_disp={c['max_disp']}, use_edge={c['use_edge']}, "
+                f"width={c['width']}, blocks={c['blocks']}, ops={self.ops!r}")
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

@@ -1,0 +1,62 @@
+"""Encoder (16 bottlenecks on the hybrid feature) and decoder (initial disparity), Table 1.
+
+Encoder: ``res2_*`` 289/256 at 1/4, ``res3_*`` 256/512 with a stride (1/8), ``res4_*``
+512/1024 and ``res5_*`` 1024/2048 at 1/8, dilated by 2 and 4 where ResNet-50 would
+stride (the resolution stays at 1/8), then ``disp_conv5_4`` 3x3 2048/512.
+
+Decoder: as many ``disp_deconv*`` as it takes to reach the pyramid's coarsest scale
+(RP_2: ``disp_deconv1`` 512/256 to 1/4 and ``disp_deconv2`` 256/128 to 1/2; RP_4: only
+``disp_deconv1``; RP_8: none), then ``disp_conv6`` 3x3 to 32 channels and
+``disp_{s}`` 3x3 32/1 (no BN/ReLU), the initial disparity at 1/s, in pixels of 1/s.
+"""
+from __future__ import annotations
+
+import torch.nn as nn
+
+from .layers import ConvBlock, DeconvBlock, add_stage, scaled
+
+
+class Encoder(nn.Module):
+    """``hybrid_feature`` ``Tensor[B, C_in, H, W]`` (1/4, H and W even) ->
+    ``disp_conv5_4`` ``Tensor[B, 512 w, H / 2, W / 2]`` (1/8)."""
+
+    def __init__(self, in_channels: int, width: float = 1.0, blocks=(3, 4, 6, 3)):
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        self.names = (
+            add_stage(self, "res2", blocks[0], in_channels, 256, width)
+            + add_stage(self, "res3", blocks[1], s(256), 512, width, stride=2)
+            + add_stage(self, "res4", blocks[2], s(512), 1024, width, dilation=2)
+            + add_stage(self, "res5", blocks[3], s(1024), 2048, width, dilation=4)
+        )
+        self.disp_conv5_4 = ConvBlock(s(2048), s(512))
+        self.out_channels = s(512)
+
+    def forward(self, x):
+        for name in self.names:
+            x = getattr(self, name)(x)
+        return self.disp_conv5_4(x)
+
+
+class Decoder(nn.Module):
+    """``disp_conv5_4`` ``Tensor[B, 512 w, H, W]`` (1/8) -> initial disparity
+    ``Tensor[B, 1, 8 H / s, 8 W / s]`` at 1/s, ``s = coarsest`` (2, 4 or 8)."""
+
+    def __init__(self, coarsest: int, width: float = 1.0):
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        chans = [512, 256, 128]  # channels at 1/8, 1/4, 1/2 (Table 1)
+        n_deconv = {8: 0, 4: 1, 2: 2}[coarsest]
+        self.names = []
+        for i in range(n_deconv):
+            name = f"disp_deconv{i + 1}"
+            self.add_module(name, DeconvBlock(s(chans[i]), s(chans[i + 1])))
+            self.names.append(name)
+        self.disp_conv6 = ConvBlock(s(chans[n_deconv]), s(32))
+        self.add_module(f"disp_{coarsest}", ConvBlock(s(32), 1, plain=True))
+        self.names += ["disp_conv6", f"disp_{coarsest}"]
+
+    def forward(self, x):
+        for name in self.names:
+            x = getattr(self, name)(x)
+        return x

@@ -1,0 +1,51 @@
+"""Matching module and edge feature embedding (Table 1), producing the hybrid feature at 1/4.
+
+``conv_trans`` 3x3 128/128 on conv1_3a/b (one module for both streams: the correlation
+compares the two views in one feature space, so they must go through the same map);
+``corr_1d`` = Corr_1d(conv_trans_a, conv_trans_b) over displacements 0..max_disp at 1/2
+(97 channels for max_disp = 96); ``pool_corr`` 3x3 stride 2 on concat(conv_trans_a,
+corr_1d) (225 channels, 1/4); ``conv_edge_trans`` 3x3 stride 2 128/64 on conv_edge (1/4);
+``hybrid_feature`` = concat(pool_corr, conv_edge_trans) (289 channels; 225 without the
+edge branch).
+
+``pool_corr`` is an average pool (the paper does not say which): averaging a cost volume
+over a 3x3 window is box-filter cost aggregation, which keeps the mean matching score
+of each displacement and passes gradient to all nine pixels, where a max pool would
+keep one noisy extreme per window (and feed gradient to one pixel in nine). Border
+windows average only the pixels inside the image (``count_include_pad=False``), so
+the borders of the cost volume are not darkened.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn as nn
+
+from .backend import OpsBackend
+from .layers import Concat, ConvBlock, Correlation1d, scaled
+
+
+class MatchingModule(nn.Module):
+    """``conv1_3`` of both streams ``Tensor[2B, 128 w, H, W]`` (left images first) and, with
+    the edge branch, ``conv_edge`` ``Tensor[B, 128 w, H, W]`` -> ``hybrid_feature``
+    ``Tensor[B, out_channels, H / 2, W / 2]`` (H, W even)."""
+
+    def __init__(self, backend: OpsBackend, max_disp: int = 96, use_edge: bool = True,
+                 width: float = 1.0):
+        super().__init__()
+        s = lambda c: scaled(c, width)  # noqa: E731
+        self.conv_trans = ConvBlock(s(128), s(128))
+        self.corr_1d = Correlation1d(backend, max_disp)
+        self.pool_corr = nn.AvgPool2d(3, stride=2, padding=1, count_include_pad=False)
+        self.use_edge = use_edge
+        if use_edge:
+            self.conv_edge_trans = ConvBlock(s(128), s(64), stride=2)
+        self.hybrid_feature = Concat()
+        self.out_channels = s(128) + self.corr_1d.channels + (s(64) if use_edge else 0)
+
+    def forward(self, conv1_3, conv_edge=None):
+        trans_a, trans_b = self.conv_trans(conv1_3).chunk(2)
+        corr = self.corr_1d(trans_a, trans_b)
+        pooled = self.pool_corr(torch.cat([trans_a, corr], dim=1))
+        if not self.use_edge:
+            return self.hybrid_feature(pooled)
+        return self.hybrid_feature(pooled, self.conv_edge_trans(conv_edge))
