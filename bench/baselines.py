@@ -1,0 +1,22 @@
+"""Baselines that are not part of the package: the formulations people use today."""
+from __future__ import annotations
+
+import torch
+
+
+def correlation1d_bmm(left: torch.Tensor, right: torch.Tensor, max_disp: int, min_disp: int = 0):
+    """Correlation as one batched matmul per row (all W x W pairs), then the band.
+
+    The usual "fast" pure-torch formulation: it computes W / D times the needed
+    FLOPs and allocates a B*H*W*W temporary.
+    """
+    b, c, h, w = left.shape
+    lr = left.permute(0, 2, 3, 1).reshape(b * h, w, c)
+    rr = right.permute(0, 2, 1, 3).reshape(b * h, c, w)
+    full = torch.bmm(lr, rr) / c  # [B*H, x, j]
+    x = torch.arange(w)
+    disps = torch.arange(min_disp, max_disp + 1)
+    j = x.view(1, w) - disps.view(-1, 1)  # [D, W]
+    valid = (j >= 0) & (j < w)
+    band = full[:, x.view(1, w).expand_as(j), j.clamp(0, w - 1)] * valid  # [B*H, D, W]
+    return band.view(b, h, -1, w).permute(0, 2, 1, 3)

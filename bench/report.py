@@ -1,0 +1,93 @@
+"""The benchmark report: every op (and the model) against its references, as one
+markdown table, with the machine's limits measured in the same run.
+
+    python bench/report.py                 # full report (a few minutes)
+    python bench/report.py --quick         # small sizes, few repeats (CI)
+    python bench/report.py --only correlation --json out.json
+
+Each section is a module bench/report_<name>.py with `run(machine, quick) -> rows`.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import sys
+
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from _timing import machine as measure_machine  # noqa: E402
+
+SECTIONS = ("correlation", "warp", "smoothness", "model")
+COLUMNS = [
+    ("op", "op", "{}"),
+    ("size", "size", "{}"),
+    ("impl", "implementation", "{}"),
+    ("median_ms", "median ms", "{:.3f}"),
+    ("spread_ms", "spread ms", "{:.3f}"),
+    ("gflops", "GFLOP/s", "{:.1f}"),
+    ("gbps", "GB/s", "{:.1f}"),
+    ("pct", "% of limit", "{:.0f}%"),
+    ("vs_ref", "speedup vs reference", "{:.1f}x"),
+    ("threads", "threads", "{}"),
+]
+
+
+def format_table(rows: list[dict]) -> str:
+    lines = [
+        "| " + " | ".join(title for _, title, _ in COLUMNS) + " |",
+        "|" + "|".join("---" for _ in COLUMNS) + "|",
+    ]
+    for row in rows:
+        cells = []
+        for key, _, fmt in COLUMNS:
+            value = row.get(key)
+            cells.append("" if value is None else fmt.format(value))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run(sections=SECTIONS, quick: bool = False) -> tuple[dict, list[dict]]:
+    torch.manual_seed(0)
+    mach = measure_machine()
+    rows: list[dict] = []
+    for name in sections:
+        module = importlib.import_module(f"report_{name}")
+        rows.extend(module.run(mach, quick=quick))
+    return mach, rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes, few repeats")
+    parser.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections")
+    parser.add_argument("--json", help="also write the rows and machine figures here")
+    args = parser.parse_args(argv)
+    sections = [s for s in args.only.split(",") if s]
+    unknown = set(sections) - set(SECTIONS)
+    if unknown:
+        parser.error(f"--only: unknown sections {sorted(unknown)}; expected some of {SECTIONS}")
+    import edgestereo_ops
+
+    mach, rows = run(sections, quick=args.quick)
+    print(
+        f"Machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, "
+        f"{mach['threads']} threads, SIMD path {edgestereo_ops.cpu_capability()}; "
+        f"measured now: torch.mm 4096^2 float32 peak {mach['peak_gflops']:.0f} GFLOP/s, "
+        f"copy bandwidth {mach['copy_gbps']:.1f} GB/s (read + write)."
+    )
+    print("'% of limit' is achieved GFLOP/s over that peak for compute-bound rows, and the "
+          "memory-bound time over the measured time for bandwidth-bound rows.\n")
+    print(format_table(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"machine": mach, "rows": rows}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
