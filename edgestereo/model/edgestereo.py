@@ -89,7 +89,7 @@ def _check_config(pyramid, max_disp, use_edge, width, blocks):
 
 
 def _check_images(left, right):
-    for name, t in (("left", left), ("right", right)):
+    for name, t in (("left", left), ("right", right))[: 1 if right is None else 2]:
         if not isinstance(t, torch.Tensor):
             raise TypeError(f"{name}: expected a torch.Tensor, got {type(t).__name__}")
         if t.dim() != 4 or t.shape[1] != 3:
