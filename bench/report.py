@@ -64,10 +64,12 @@ def run(sections=SECTIONS, quick: bool = False) -> tuple[dict, list[dict]]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small sizes, few repeats")
-    parser.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections")
+    parser.add_argument("--only", default=None, help=f"comma-separated sections of {SECTIONS}")
     parser.add_argument("--json", help="also write the rows and machine figures here")
     args = parser.parse_args(argv)
-    sections = [s for s in args.only.split(",") if s]
+    here = os.path.dirname(os.path.abspath(__file__))
+    available = [s for s in SECTIONS if os.path.exists(os.path.join(here, f"report_{s}.py"))]
+    sections = available if args.only is None else [s for s in args.only.split(",") if s]
     unknown = set(sections) - set(SECTIONS)
     if unknown:
         parser.error(f"--only: unknown sections {sorted(unknown)}; expected some of {SECTIONS}")
@@ -83,6 +85,9 @@ def main(argv=None) -> int:
     print("'% of limit' is achieved GFLOP/s over that peak for compute-bound rows, and the "
           "memory-bound time over the measured time for bandwidth-bound rows.\n")
     print(format_table(rows))
+    missing = [s for s in SECTIONS if s not in available]
+    if missing:
+        print(f"\n(no report section for {', '.join(missing)} yet)")
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": mach, "rows": rows}, f, indent=1)
