@@ -1,0 +1,42 @@
+"""Data: file formats and benchmark datasets.
+
+Every dataset yields the sample dicts described in :mod:`edgestereo.data.base`.
+"""
+from .base import FileStereoDataset, StereoRecord
+from .edges import EdgeDataset
+from .kitti import KITTI2012_VAL_INDICES, KITTIStereo
+from .middlebury import Middlebury, read_middlebury_disparity
+from .pfm import read_pfm, write_pfm
+from .png import (
+    read_cityscapes_disparity,
+    read_edge_map,
+    read_image,
+    read_kitti_disparity,
+    write_cityscapes_disparity,
+    write_edge_map,
+    write_image,
+    write_kitti_disparity,
+)
+from .sceneflow import FlyingThings3D, read_sceneflow_disparity
+
+__all__ = [
+    "FileStereoDataset",
+    "StereoRecord",
+    "EdgeDataset",
+    "KITTI2012_VAL_INDICES",
+    "KITTIStereo",
+    "Middlebury",
+    "read_middlebury_disparity",
+    "read_pfm",
+    "write_pfm",
+    "read_cityscapes_disparity",
+    "read_edge_map",
+    "read_image",
+    "read_kitti_disparity",
+    "write_cityscapes_disparity",
+    "write_edge_map",
+    "write_image",
+    "write_kitti_disparity",
+    "FlyingThings3D",
+    "read_sceneflow_disparity",
+]
