@@ -391,3 +391,17 @@ def test_upsample_follows_the_strided_conv_grid():
     # image by the factor gives the original back exactly.
     torch.testing.assert_close(upsample(x, 2)[..., ::2, ::2], x)
     assert isinstance(Add()(x, x), torch.Tensor)
+
+
+def test_every_op_call_is_a_named_profiler_range():
+    """The benchmark attributes time to our ops through these ranges (both backends)."""
+    from torch.profiler import profile
+
+    model = EdgeStereo.tiny(pyramid="RP_8", ops="reference")
+    left, right = torch.randn(1, 3, 32, 48), torch.randn(1, 3, 32, 48)
+    with profile() as prof:
+        model(left, right)
+    names = [e.name for e in prof.events() if e.name.startswith("edgestereo::")]
+    # One matching correlation, then a warp and a correlation per residual level (3).
+    assert names.count("edgestereo::correlation1d") == 4
+    assert names.count("edgestereo::disparity_warp") == 3
