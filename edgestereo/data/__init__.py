@@ -1,7 +1,8 @@
-"""Data: file formats and benchmark datasets.
+"""Data: file formats, benchmark datasets, the synthetic scene generator, augmentation.
 
 Every dataset yields the sample dicts described in :mod:`edgestereo.data.base`.
 """
+from .augment import AugmentedDataset, StereoAugment
 from .base import FileStereoDataset, StereoRecord
 from .edges import EdgeDataset
 from .kitti import KITTI2012_VAL_INDICES, KITTIStereo
@@ -17,9 +18,13 @@ from .png import (
     write_image,
     write_kitti_disparity,
 )
+from .resize import resize_disparity
 from .sceneflow import FlyingThings3D, read_sceneflow_disparity
+from .synthetic import SyntheticEdges, SyntheticStereo, make_scene
 
 __all__ = [
+    "AugmentedDataset",
+    "StereoAugment",
     "FileStereoDataset",
     "StereoRecord",
     "EdgeDataset",
@@ -37,6 +42,10 @@ __all__ = [
     "write_edge_map",
     "write_image",
     "write_kitti_disparity",
+    "resize_disparity",
     "FlyingThings3D",
     "read_sceneflow_disparity",
+    "SyntheticEdges",
+    "SyntheticStereo",
+    "make_scene",
 ]
