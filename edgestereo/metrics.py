@@ -1,0 +1,240 @@
+"""Evaluation metrics: disparity errors (EPE, bad-k, KITTI D1) and edge ODS/OIS F-measures.
+
+Disparity, over the valid pixels (optionally only those with ``lo <= gt < hi``), with
+``e = |pred - gt|``, pooled over pixels (every valid pixel of every image counts once):
+
+- ``epe``: mean of ``e`` (end-point error, pixels);
+- ``bad1``, ``bad2``, ``bad3``, ``bad5``: % of pixels with ``e > k``;
+- ``d1``: KITTI's D1, % of pixels with ``e > 3`` **and** ``e > 0.05 |gt|``.
+
+Edges, BSDS-style, from a predicted edge-probability map per image and a ground-truth map
+(``gt >= gt_threshold`` is an edge): at each threshold ``t`` the prediction ``pred >= t`` is
+matched to the ground truth with a tolerance of ``r`` pixels. *Our matching* (an approximation
+of BSDS's one-to-one bipartite matching, ``correspondPixels``): a predicted edge pixel is
+correct when a ground-truth edge pixel lies within Chebyshev distance ``r`` (a square
+``(2r+1) x (2r+1)`` window, computed as a max-pool dilation), and a ground-truth pixel is
+recalled when a predicted edge pixel lies within ``r``. Without one-to-one matching, several
+predicted pixels can be matched to one ground-truth pixel (thick predictions are not
+penalised as BSDS penalises them; thin predictions with non-maximum suppression first for
+figures comparable to published ones). The default ``r`` is BSDS's ``maxDist = 0.0075`` of the
+image diagonal, rounded, at least 1. Then, with BSDS's conventions (0 / 0 = 0):
+
+- precision ``P(t) = matched predicted / predicted``, recall ``R(t) = recalled gt / gt``,
+  ``F = 2 P R / (P + R)``;
+- ODS (optimal dataset scale): the counts summed over images per threshold, ``max_t F(t)``;
+- OIS (optimal image scale): each image at its own best threshold, those counts summed, then F.
+
+No interpolation between thresholds (BSDS interpolates; with 99 thresholds the difference is small).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+__all__ = [
+    "disparity_metrics",
+    "DisparityMetrics",
+    "edge_match_counts",
+    "EdgeMetrics",
+    "edge_ods_ois",
+    "default_tolerance",
+    "BAD_THRESHOLDS",
+]
+
+BAD_THRESHOLDS = (1, 2, 3, 5)
+
+
+def _as_tensor(name: str, x) -> torch.Tensor:
+    if isinstance(x, np.ndarray):
+        x = torch.from_numpy(x)
+    if not isinstance(x, torch.Tensor):
+        raise TypeError(f"{name}: expected a torch.Tensor or numpy array, got {type(x).__name__}")
+    return x
+
+
+def _disparity_counts(pred, gt, valid=None, gt_range=None) -> dict:
+    pred, gt = _as_tensor("pred", pred), _as_tensor("gt", gt)
+    if pred.shape != gt.shape:
+        raise ValueError(f"pred: expected the shape of gt {tuple(gt.shape)}, got {tuple(pred.shape)}")
+    gt = gt.double()
+    mask = torch.isfinite(gt)
+    if valid is not None:
+        valid = _as_tensor("valid", valid)
+        if valid.shape != gt.shape:
+            raise ValueError(f"valid: expected the shape of gt {tuple(gt.shape)}, got {tuple(valid.shape)}")
+        mask &= valid.bool()
+    if gt_range is not None:
+        lo, hi = gt_range
+        if not lo < hi:
+            raise ValueError(f"gt_range: expected (lo, hi) with lo < hi, got {gt_range!r}")
+        mask &= (gt >= lo) & (gt < hi)
+    err = (pred.double() - gt)[mask].abs()
+    counts = {"count": int(mask.sum()), "abs_sum": float(err.sum())}
+    for k in BAD_THRESHOLDS:
+        counts[f"bad{k}"] = int((err > k).sum())
+    counts["d1"] = int(((err > 3) & (err > 0.05 * gt[mask].abs())).sum())
+    return counts
+
+
+def _finish(counts: dict) -> dict:
+    n = counts["count"]
+    out = {"epe": counts["abs_sum"] / n if n else float("nan")}
+    for k in [f"bad{k}" for k in BAD_THRESHOLDS] + ["d1"]:
+        out[k] = 100.0 * counts[k] / n if n else float("nan")
+    out["count"] = n
+    return out
+
+
+def disparity_metrics(pred, gt, valid=None, gt_range=None) -> dict:
+    """``{"epe", "bad1", "bad2", "bad3", "bad5", "d1", "count"}`` (bad-k and D1 in %) for same-shaped ``pred``, ``gt``.
+
+    ``valid``: bool mask (default: finite ``gt``; it is always combined with finiteness);
+    ``gt_range=(lo, hi)``: only pixels with ``lo <= gt < hi`` (e.g. ``(0, 192)``). With no pixel
+    left the errors are NaN (not 0: there is nothing to score) and ``count`` is 0.
+    """
+    return _finish(_disparity_counts(pred, gt, valid, gt_range))
+
+
+class DisparityMetrics:
+    """Accumulates :func:`disparity_metrics` over batches, pooled over pixels: ``update(...)``, ``compute()``."""
+
+    def __init__(self, gt_range=None):
+        self.gt_range = gt_range
+        self.reset()
+
+    def reset(self) -> None:
+        self.counts = {"count": 0, "abs_sum": 0.0, **{f"bad{k}": 0 for k in BAD_THRESHOLDS}, "d1": 0}
+
+    def update(self, pred, gt, valid=None) -> dict:
+        """Adds one batch; returns that batch's own metrics."""
+        c = _disparity_counts(pred, gt, valid, self.gt_range)
+        for k, v in c.items():
+            self.counts[k] += v
+        return _finish(c)
+
+    def compute(self) -> dict:
+        return _finish(self.counts)
+
+
+# ----------------------------------------------------------------------------- edges
+
+
+def _thresholds(thresholds) -> torch.Tensor:
+    if isinstance(thresholds, int) and not isinstance(thresholds, bool):
+        if thresholds < 1:
+            raise ValueError(f"thresholds: expected a count >= 1 or a sequence, got {thresholds}")
+        n = thresholds
+        return torch.linspace(1.0 / (n + 1), n / (n + 1.0), n, dtype=torch.float64)
+    t = torch.as_tensor(thresholds, dtype=torch.float64).flatten()
+    if t.numel() == 0:
+        raise ValueError("thresholds: expected at least one threshold")
+    return t
+
+
+def default_tolerance(height: int, width: int) -> int:
+    """BSDS's matching distance, 0.0075 of the image diagonal, in whole pixels (at least 1)."""
+    return max(1, int(round(0.0075 * math.hypot(height, width))))
+
+
+def _dilate(x: torch.Tensor, r: int) -> torch.Tensor:
+    return F.max_pool2d(x, 2 * r + 1, stride=1, padding=r) if r > 0 else x
+
+
+def edge_match_counts(pred, gt, thresholds=99, tolerance: int | None = None, gt_threshold: float = 0.5) -> dict:
+    """Per-threshold counts for one image: ``pred``, ``gt`` ``[H, W]`` (or ``[1, H, W]``, ``[1, 1, H, W]``).
+
+    Returns float64 tensors over thresholds: ``matched_pred`` (predicted edge pixels with a
+    ground-truth pixel within ``tolerance``), ``n_pred``, ``matched_gt`` (ground-truth pixels with a
+    prediction within ``tolerance``), ``n_gt`` (constant), and ``thresholds``.
+    """
+    pred, gt = _as_tensor("pred", pred).double(), _as_tensor("gt", gt).double()
+    while pred.dim() > 2 and pred.shape[0] == 1:
+        pred = pred[0]
+    while gt.dim() > 2 and gt.shape[0] == 1:
+        gt = gt[0]
+    if pred.dim() != 2 or pred.shape != gt.shape:
+        raise ValueError(f"pred, gt: expected one [H, W] map each, of one size; got {tuple(pred.shape)}, {tuple(gt.shape)}")
+    t = _thresholds(thresholds)
+    r = default_tolerance(*pred.shape) if tolerance is None else int(tolerance)
+    if r < 0:
+        raise ValueError(f"tolerance: expected a distance >= 0 in pixels, got {tolerance}")
+    g = (gt >= gt_threshold).double()[None, None]
+    near_gt = _dilate(g, r)[0, 0] > 0
+    out = {k: torch.empty_like(t) for k in ("matched_pred", "n_pred", "matched_gt")}
+    for start in range(0, t.numel(), 16):  # chunks of thresholds bound the memory
+        tt = t[start : start + 16]
+        p = (pred[None] >= tt[:, None, None]).double()  # [T, H, W]
+        out["n_pred"][start : start + 16] = p.sum((1, 2))
+        out["matched_pred"][start : start + 16] = (p * near_gt).sum((1, 2))
+        near_p = _dilate(p[:, None], r)[:, 0]
+        out["matched_gt"][start : start + 16] = (near_p * g[0, 0]).sum((1, 2))
+    out["n_gt"] = torch.full_like(t, float(g.sum()))
+    out["thresholds"] = t
+    return out
+
+
+def _ratio(a, b):
+    return torch.where(b > 0, a / torch.where(b > 0, b, torch.ones_like(b)), torch.zeros_like(a))
+
+
+def _f(p, r):
+    return _ratio(2 * p * r, p + r)
+
+
+class EdgeMetrics:
+    """Accumulates :func:`edge_match_counts` image by image; ``compute()`` gives ODS and OIS."""
+
+    def __init__(self, thresholds=99, tolerance: int | None = None, gt_threshold: float = 0.5):
+        self.thresholds, self.tolerance, self.gt_threshold = _thresholds(thresholds), tolerance, gt_threshold
+        self.per_image: list[dict] = []
+
+    def update(self, pred, gt) -> None:
+        """One image, or a batch ``[B, 1, H, W]`` / ``[B, H, W]`` of images."""
+        pred, gt = _as_tensor("pred", pred), _as_tensor("gt", gt)
+        if pred.dim() == 4 or (pred.dim() == 3 and pred.shape[0] > 1):
+            if pred.shape != gt.shape:
+                raise ValueError(f"gt: expected the shape of pred {tuple(pred.shape)}, got {tuple(gt.shape)}")
+            for p, g in zip(pred, gt):
+                self.update(p, g)
+            return
+        self.per_image.append(edge_match_counts(pred, gt, self.thresholds, self.tolerance, self.gt_threshold))
+
+    def compute(self) -> dict:
+        """``ods``, ``ods_threshold``, ``ods_precision``, ``ods_recall``, ``ois``, ``ois_precision``, ``ois_recall``."""
+        if not self.per_image:
+            raise ValueError("EdgeMetrics.compute: no image was added")
+        total = {k: sum(c[k] for c in self.per_image) for k in ("matched_pred", "n_pred", "matched_gt", "n_gt")}
+        p = _ratio(total["matched_pred"], total["n_pred"])
+        r = _ratio(total["matched_gt"], total["n_gt"])
+        f = _f(p, r)
+        best = int(torch.argmax(f))  # the first (lowest) threshold among ties
+        ois = {k: 0.0 for k in ("matched_pred", "n_pred", "matched_gt", "n_gt")}
+        for c in self.per_image:
+            i = int(torch.argmax(_f(_ratio(c["matched_pred"], c["n_pred"]), _ratio(c["matched_gt"], c["n_gt"]))))
+            for k in ois:
+                ois[k] += float(c[k][i])
+        op = ois["matched_pred"] / ois["n_pred"] if ois["n_pred"] else 0.0
+        orc = ois["matched_gt"] / ois["n_gt"] if ois["n_gt"] else 0.0
+        return {
+            "ods": float(f[best]),
+            "ods_threshold": float(self.thresholds[best]),
+            "ods_precision": float(p[best]),
+            "ods_recall": float(r[best]),
+            "ois": 2 * op * orc / (op + orc) if op + orc else 0.0,
+            "ois_precision": op,
+            "ois_recall": orc,
+        }
+
+
+def edge_ods_ois(preds, gts, thresholds=99, tolerance: int | None = None, gt_threshold: float = 0.5) -> dict:
+    """ODS and OIS (see :class:`EdgeMetrics.compute`) over paired sequences of ``[H, W]`` maps."""
+    m = EdgeMetrics(thresholds, tolerance, gt_threshold)
+    preds, gts = list(preds), list(gts)
+    if len(preds) != len(gts):
+        raise ValueError(f"gts: expected one ground truth per prediction ({len(preds)}), got {len(gts)}")
+    for p, g in zip(preds, gts):
+        m.update(p, g)
+    return m.compute()
