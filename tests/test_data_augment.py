@@ -152,7 +152,8 @@ def test_photometric_same_draws_for_both_views():
 
 def test_full_augmentation_on_sparse_ground_truth_is_seeded():
     g = torch.Generator().manual_seed(2)
-    d = torch.rand(1, 30, 50, generator=g) * 40
+    # Distinct values on a 1/4 grid, so that "is an input value" is an exact test.
+    d = (torch.randperm(30 * 50, generator=g).float() * 0.25 + 1.0).view(1, 30, 50)
     valid = torch.rand(1, 30, 50, generator=g) < 0.4
     sample = {"left": torch.rand(3, 30, 50, generator=g), "right": torch.rand(3, 30, 50, generator=g),
               "disparity": torch.where(valid, d, torch.zeros_like(d)), "valid": valid}  # fmt: skip
@@ -165,16 +166,15 @@ def test_full_augmentation_on_sparse_ground_truth_is_seeded():
     assert not torch.equal(a["left"], c["left"])
     assert a["left"].min() >= 0 and a["left"].max() <= 1
     # Every valid output is some valid input times one common factor (the horizontal scale).
-    vals = a["disparity"][a["valid"]]
+    vals = a["disparity"][a["valid"]].double()
     assert vals.numel() > 0 and torch.all(a["disparity"][~a["valid"]] == 0)
-    inputs = sample["disparity"][valid]
-    ratios = vals[:, None] / inputs[None, :]  # [outputs, inputs]
+    inputs = d[valid].double()
 
     def explains_all(f):
-        return torch.isclose(ratios, f, rtol=1e-5).any(dim=1).all()
+        return torch.isin(torch.round(vals / f * 4), torch.round(inputs * 4)).all()
 
-    assert any(explains_all(f) for f in ratios[0])  # the factor is one of the first output's ratios
-    assert not explains_all(ratios[0].max() * 1.01)
+    assert sum(bool(explains_all(f)) for f in vals[0] / inputs) >= 1  # f among the first output's ratios
+    assert not explains_all(1.01 * vals[0] / inputs[0])
 
 
 def test_augmented_dataset_is_deterministic_per_epoch_and_index():
