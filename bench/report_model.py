@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from torch.profiler import ProfilerActivity, profile
 from torch.utils.flop_counter import FlopCounterMode
 
-from edgestereo.model import EdgeStereo
+from edgestereo.model import EdgeStereo, native_available
 from edgestereo.model.backend import RANGE_PREFIX, OpsBackend
 
 from _timing import median_ms
@@ -96,7 +96,9 @@ def _row(op, size, impl, ms, spread, machine, share, gflop=None, ref_ms=None):
 def run(machine: dict, quick: bool = False) -> list[dict]:
     torch.manual_seed(0)
     rows = []
-    impls = ("reference", "native")  # reference first: native rows get the speedup
+    # Reference first: native rows get the speedup. Without the native ops (not built yet,
+    # or a missing op) the section still reports the reference.
+    impls = ("reference", "native") if native_available()[0] else ("reference",)
 
     # -- training step, tiny preset ---------------------------------------------------
     h, w = (128, 256) if quick else (256, 512)
