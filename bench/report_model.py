@@ -60,11 +60,11 @@ def ops_share(fn) -> float:
 
 
 def conv_gflop(model, left, right) -> float:
-    """Convolution GFLOP of one forward (counted on a reference-backend copy)."""
+    """Convolution GFLOP of one forward, counted on the meta device (no arithmetic)."""
     counter = FlopCounterMode(display=False)
-    probe = copy.deepcopy(model).set_ops("reference")
+    probe = copy.deepcopy(model).set_ops("reference").to("meta")
     with torch.no_grad(), counter:
-        probe(left, right)
+        probe(left.to("meta"), right.to("meta"))
     return counter.get_total_flops() / 1e9
 
 
@@ -128,9 +128,10 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
                 with torch.no_grad():
                     model(left, right)
 
-            times[impl] = median_ms(fn, warmup=1, reps=3, max_seconds=30)
+            share = ops_share(fn)  # also the warm-up run: a forward here takes seconds
+            times[impl] = median_ms(fn, warmup=0, reps=3, max_seconds=30)
             rows.append(_row("model forward (full RP_4)", f"{h}x{w}", impl, *times[impl],
-                             machine, ops_share(fn), gflop,
+                             machine, share, gflop,
                              ref_ms=times["reference"][0] if impl == "native" else None))
     return rows
 
