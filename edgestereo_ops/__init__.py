@@ -8,12 +8,15 @@ on other devices the public functions fall back to the pure-torch references in
 from . import reference
 from ._lib import best_cpu_capability, cpu_capability, force_cpu_capability, set_cpu_capability
 from .correlation import Correlation1d, correlation1d
+from .warp import DisparityWarp, disparity_warp
 
 __version__ = "0.1.0"
 
 __all__ = [
     "correlation1d",
     "Correlation1d",
+    "disparity_warp",
+    "DisparityWarp",
     "cpu_capability",
     "best_cpu_capability",
     "set_cpu_capability",

@@ -1,0 +1,123 @@
+// CPU entry points of edgestereo_ops::disparity_warp and its backward: argument
+// checks, contiguous inputs, output allocation, threading over rows; the arithmetic
+// is in the per-ISA kernel files.
+#include <ATen/Parallel.h>
+#include <ATen/core/Tensor.h>
+#include <ATen/ops/empty.h>
+#include <torch/library.h>
+
+#include <string>
+#include <tuple>
+
+#include "common.h"
+#include "disparity_warp/kernel.h"
+#include "isa.h"
+
+namespace edgestereo {
+namespace disparity_warp {
+namespace {
+
+Shape check_args(const at::Tensor& features, const at::Tensor& disparity,
+                 const std::string& padding_mode) {
+  check_float_tensor(features, "features", 4, "[B, C, H, W]");
+  check_float_tensor(disparity, "disparity", 4, "[B, 1, H, W]");
+  check_like(features, "features", disparity, "disparity", /*same_shape=*/false);
+  const int64_t B = features.size(0), C = features.size(1), H = features.size(2),
+                W = features.size(3);
+  TORCH_CHECK_VALUE(disparity.size(1) == 1, "disparity: expected one channel [B, 1, H, W], got shape ",
+                    disparity.sizes());
+  TORCH_CHECK_VALUE(disparity.size(0) == B && disparity.size(2) == H && disparity.size(3) == W,
+                    "disparity: expected shape [", B, ", 1, ", H, ", ", W,
+                    "] to match features ", features.sizes(), ", got ", disparity.sizes());
+  TORCH_CHECK_VALUE(padding_mode == "zeros" || padding_mode == "border",
+                    "padding_mode: expected one of ('zeros', 'border'), got '", padding_mode, "'");
+  return Shape{B, C, H, W, padding_mode == "border"};
+}
+
+const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
+
+// Rows are the work items; a chunk of rows should carry at least ~32k elements of work
+// so that the per-chunk scratch and thread hand-off stay negligible.
+int64_t grain(const Shape& s) {
+  const int64_t per_row = (s.C + 1) * s.W;
+  return per_row >= 32768 ? 1 : 32768 / (per_row > 0 ? per_row : 1);
+}
+
+template <class T, class Fn>
+void run_rows(const Shape& s, bool backward, Fn kernel, const Pointers<T>& p) {
+  const Kernels& k = kernels();
+  const int64_t bytes = k.scratch_bytes(s, sizeof(T), backward);
+  at::parallel_for(0, s.B * s.H, grain(s), [&](int64_t begin, int64_t end) {
+    at::Tensor scratch = at::empty({bytes}, at::TensorOptions().dtype(at::kByte));
+    kernel(s, p, scratch.data_ptr(), begin, end);
+  });
+}
+
+std::tuple<at::Tensor, at::Tensor> forward(const at::Tensor& features,
+                                           const at::Tensor& disparity,
+                                           std::string padding_mode, bool return_mask) {
+  const Shape s = check_args(features, disparity, padding_mode);
+  at::Tensor out = at::empty({s.B, s.C, s.H, s.W}, features.options());
+  at::Tensor mask = return_mask ? at::empty({s.B, 1, s.H, s.W}, features.options())
+                                : at::empty({0}, features.options());
+  if (s.B * s.H * s.W == 0) return {out, mask};
+  const at::Tensor F = features.contiguous(), D = disparity.contiguous();
+  const Kernels& k = kernels();
+  if (F.scalar_type() == at::kFloat) {
+    Pointers<float> p{F.data_ptr<float>(), D.data_ptr<float>(), out.data_ptr<float>(),
+                      return_mask ? mask.data_ptr<float>() : nullptr, nullptr, nullptr, nullptr};
+    run_rows(s, false, k.forward_f32, p);
+  } else {
+    Pointers<double> p{F.data_ptr<double>(), D.data_ptr<double>(), out.data_ptr<double>(),
+                       return_mask ? mask.data_ptr<double>() : nullptr, nullptr, nullptr,
+                       nullptr};
+    run_rows(s, false, k.forward_f64, p);
+  }
+  return {out, mask};
+}
+
+std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
+                                            const at::Tensor& features,
+                                            const at::Tensor& disparity,
+                                            std::string padding_mode, bool need_features,
+                                            bool need_disparity) {
+  const Shape s = check_args(features, disparity, padding_mode);
+  check_float_tensor(grad_output, "grad_output", 4, "[B, C, H, W]");
+  check_like(features, "features", grad_output, "grad_output");
+  at::Tensor grad_features = need_features ? at::empty({s.B, s.C, s.H, s.W}, features.options())
+                                           : at::empty({0}, features.options());
+  at::Tensor grad_disparity = need_disparity ? at::empty({s.B, 1, s.H, s.W}, features.options())
+                                             : at::empty({0}, features.options());
+  if ((!need_features && !need_disparity) || s.B * s.H * s.W == 0) {
+    return {grad_features, grad_disparity};
+  }
+  // features is only read for the disparity gradient (the autograd formula passes a
+  // stand-in with the right shape otherwise, which must not be materialized).
+  const at::Tensor F = need_disparity ? features.contiguous() : at::Tensor();
+  const at::Tensor D = disparity.contiguous(), G = grad_output.contiguous();
+  const Kernels& k = kernels();
+  if (features.scalar_type() == at::kFloat) {
+    Pointers<float> p{need_disparity ? F.data_ptr<float>() : nullptr, D.data_ptr<float>(),
+                      nullptr, nullptr, G.data_ptr<float>(),
+                      need_features ? grad_features.data_ptr<float>() : nullptr,
+                      need_disparity ? grad_disparity.data_ptr<float>() : nullptr};
+    run_rows(s, true, k.backward_f32, p);
+  } else {
+    Pointers<double> p{need_disparity ? F.data_ptr<double>() : nullptr, D.data_ptr<double>(),
+                       nullptr, nullptr, G.data_ptr<double>(),
+                       need_features ? grad_features.data_ptr<double>() : nullptr,
+                       need_disparity ? grad_disparity.data_ptr<double>() : nullptr};
+    run_rows(s, true, k.backward_f64, p);
+  }
+  return {grad_features, grad_disparity};
+}
+
+}  // namespace
+
+TORCH_LIBRARY_IMPL(edgestereo_ops, CPU, m) {
+  m.impl("disparity_warp", &forward);
+  m.impl("disparity_warp_backward", &backward);
+}
+
+}  // namespace disparity_warp
+}  // namespace edgestereo
