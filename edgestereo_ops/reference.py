@@ -59,7 +59,10 @@ def disparity_warp(
     xs = x - disparity  # [B, 1, H, W]
     finite = torch.isfinite(xs)
     if padding_mode == "border":
-        xs = xs.clamp(0, max(w - 1, 0))
+        # Clamped positions pass no gradient, and neither do the borders themselves
+        # (as in grid_sample; torch.clamp would pass one at xs == 0 and xs == W - 1).
+        inside = (xs > 0) & (xs < w - 1)
+        xs = torch.where(inside, xs, xs.detach().clamp(0, max(w - 1, 0)))
     # A non-finite or far-away position must never become an index: park it two
     # pixels off the row, where both taps are invalid (its gradient is 0 there).
     xs = torch.where(finite, xs, torch.full_like(xs, -2.0)).clamp(-2.0, w + 1.0)
