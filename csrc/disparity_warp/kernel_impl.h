@@ -4,13 +4,15 @@
 // __AVX2__ / __AVX512F__ for a target pragma, so the intrinsics are chosen by hand.
 //
 // Per row (b, y) the sampling plan (two tap indices and four coefficients per x) is
-// computed once from the disparity and reused for every channel. The SIMD paths then
-// cut the row into blocks of L outputs whose taps all fall in a window of 2L input
-// elements (true wherever the disparity is smooth); there one forward block is two
-// window loads, two two-source permutes and a multiply-add, and one backward block
-// scatters its 2L contributions into the window with a few masked permutes ("rounds",
-// precomputed per row) instead of 2L dependent read-modify-writes. Blocks that do not
-// fit, and the row tail, run the scalar code.
+// computed once from the disparity and reused for every channel. Every pass is then a
+// gather, so each output element is written once, by one work item, in a fixed order:
+// - forward and disparity gradient: output x reads F[i0[x]] and F[i1[x]];
+// - feature gradient, a scatter along the row, becomes a gather per target t through
+//   a per-row CSR list of the (x, weight) pairs whose taps land on t (x ascending).
+// The SIMD paths cut a row into blocks of L outputs. Where all sources of a block lie
+// in a window of 2L elements (true wherever the disparity is smooth) the block costs
+// two window loads and a few two-source permutes; other blocks and the row tail run
+// scalar code that sums the same terms in the same order.
 #ifndef ES_ISA_NS
 #error "include through kernel_<isa>.cpp"
 #endif
@@ -91,44 +93,67 @@ void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask) {
   }
 }
 
+// The feature-gradient gather lists: targets t have entries off[t] .. off[t+1] - 1,
+// each a source x and its weight, in increasing x (taps with weight 0 are left out,
+// so whatever grad_out holds at a pixel that samples nothing stays there).
+template <class T>
+struct Csr {
+  int64_t* off;  // [W + 1]
+  int64_t* cur;  // [W], fill cursors
+  int64_t* src;  // [2W]
+  T* wt;         // [2W]
+};
+
+template <class T>
+void plan_csr(const Plan<T>& p, int64_t W, const Csr<T>& q) {
+  for (int64_t t = 0; t <= W; ++t) q.off[t] = 0;
+  for (int64_t x = 0; x < W; ++x) {
+    if (p.wa[x] != T(0)) ++q.off[p.i0[x] + 1];
+    if (p.wb[x] != T(0)) ++q.off[p.i1[x] + 1];
+  }
+  for (int64_t t = 0; t < W; ++t) {
+    q.off[t + 1] += q.off[t];
+    q.cur[t] = q.off[t];
+  }
+  for (int64_t x = 0; x < W; ++x) {
+    if (p.wa[x] != T(0)) {
+      const int64_t e = q.cur[p.i0[x]]++;
+      q.src[e] = x;
+      q.wt[e] = p.wa[x];
+    }
+    if (p.wb[x] != T(0)) {
+      const int64_t e = q.cur[p.i1[x]]++;
+      q.src[e] = x;
+      q.wt[e] = p.wb[x];
+    }
+  }
+}
+
 template <class T>
 inline void forward_range(const Plan<T>& p, const T* F, T* out, int64_t xb, int64_t xe) {
   for (int64_t x = xb; x < xe; ++x) out[x] = p.wa[x] * F[p.i0[x]] + p.wb[x] * F[p.i1[x]];
 }
 
-// gf: the row of grad_features (scatter), accd: the disparity-gradient accumulator.
 template <class T>
-inline void scatter_range(const Plan<T>& p, const T* g, T* gf, int64_t xb, int64_t xe) {
+inline void slope_range(const Plan<T>& p, const T* F, const T* g, T* accd, int64_t xb,
+                        int64_t xe) {
   for (int64_t x = xb; x < xe; ++x) {
-    // Zero-weight taps are skipped, so whatever grad_out holds at a pixel that
-    // samples nothing (even NaN) stays there.
-    if (p.wa[x] != T(0)) gf[p.i0[x]] += p.wa[x] * g[x];
-    if (p.wb[x] != T(0)) gf[p.i1[x]] += p.wb[x] * g[x];
+    accd[x] += g[x] * (p.ga[x] * F[p.i0[x]] + p.gb[x] * F[p.i1[x]]);
   }
 }
 
 template <class T>
-inline void slope_range(const Plan<T>& p, const T* F, const T* g, T* accd, int64_t xb,
-                        int64_t xe) {
-  for (int64_t x = xb; x < xe; ++x) accd[x] += g[x] * (p.ga[x] * F[p.i0[x]] + p.gb[x] * F[p.i1[x]]);
+inline void scatter_range(const Csr<T>& q, const T* g, T* gf, int64_t tb, int64_t te) {
+  for (int64_t t = tb; t < te; ++t) {
+    T acc = T(0);
+    for (int64_t e = q.off[t]; e < q.off[t + 1]; ++e) acc += q.wt[e] * g[q.src[e]];
+    gf[t] = acc;
+  }
 }
 
 // ---------------------------------------------------------------------------
 // SIMD traits: V::L lanes; a window of 2L elements is held in two registers (lo, hi)
 // and indexed with window positions stored as bytes.
-constexpr int kMaxRounds = 4;
-
-template <int L>
-struct Block {
-  int64_t base;   // window start in the row (a multiple of L)
-  int32_t avail;  // elements of the window inside the row, min(W - base, 2L)
-  int8_t fits;    // every tap of the block's L samples lies in the window
-  int8_t rounds;  // scatter rounds, or -1: scatter this block with the scalar code
-  uint8_t rel0[L], rel1[L];        // window positions of taps i0, i1
-  uint8_t idx[kMaxRounds][2][L];   // round r, window half h, lane: source (0..L-1: a, L..2L-1: b)
-  uint32_t mask[kMaxRounds][2];    // positions that receive a contribution in that round
-};
-
 struct NoSimd {
   static constexpr int L = 1;
 };
@@ -260,91 +285,138 @@ struct Simd<double> {
 };
 #endif
 
-// A lane matters if it reads a tap for the output or for either gradient.
+// A window of 2L elements of a row starting at `base`; `avail` of them are inside it.
+struct Window {
+  int64_t base;
+  int32_t avail;  // min(W - base, 2L)
+  int32_t n;      // forward blocks: 1 if the block fits; feature-gradient blocks: slots
+                  // (0: all zero), or -1: run the scalar code
+};
+
+// Forward / disparity-gradient block: lane l reads window positions rel0[l], rel1[l].
+template <int L>
+struct TapBlock {
+  Window win;
+  uint8_t rel0[L], rel1[L];
+};
+
+// Feature-gradient block: target lane l sums, over slots s < n, w * g[window pos].
+constexpr int kMaxSlots = 6;
+template <int L, class T>
+struct Slot {
+  T w[L];
+  uint8_t idx[L];
+  uint32_t mask;  // lanes with an entry in this slot
+};
+
+inline Window make_window(int64_t lo, int64_t hi, int64_t W, int L) {
+  Window win;
+  win.base = lo;
+  win.avail = static_cast<int32_t>(W - lo < 2 * L ? W - lo : 2 * L);
+  win.n = hi - lo < 2 * L ? 1 : -1;
+  return win;
+}
+
 template <class T>
-inline bool matters(const Plan<T>& p, int64_t x) {
+inline bool reads_taps(const Plan<T>& p, int64_t x) {
   return p.wa[x] != T(0) || p.wb[x] != T(0) || p.ga[x] != T(0) || p.gb[x] != T(0);
 }
 
 template <int L, class T>
-void plan_blocks(const Plan<T>& p, int64_t W, Block<L>* blocks, int64_t nblk, bool rounds) {
-  for (int64_t k = 0; k < nblk; ++k) {
-    Block<L>& b = blocks[k];
+void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<L>* blocks) {
+  for (int64_t k = 0; k < W / L; ++k) {
     const int64_t x = k * L;
     int64_t lo = W, hi = -1;
     for (int l = 0; l < L; ++l) {
-      if (!matters(p, x + l)) continue;
+      if (!reads_taps(p, x + l)) continue;
       lo = p.i0[x + l] < lo ? p.i0[x + l] : lo;
       hi = p.i1[x + l] > hi ? p.i1[x + l] : hi;
     }
-    if (hi < 0) lo = hi = 0;  // nothing sampled: any window will do
-    b.base = (lo / L) * L;
-    b.avail = static_cast<int32_t>(W - b.base < 2 * L ? W - b.base : 2 * L);
-    b.fits = hi - b.base < 2 * L;
-    b.rounds = 0;
-    if (!b.fits) continue;
+    if (hi < 0) lo = hi = 0;  // reads nothing: any window will do
+    TapBlock<L>& b = blocks[k];
+    b.win = make_window(lo, hi, W, L);
+    if (b.win.n < 0) continue;
     for (int l = 0; l < L; ++l) {
-      const bool m = matters(p, x + l);
-      b.rel0[l] = static_cast<uint8_t>(m ? p.i0[x + l] - b.base : 0);
-      b.rel1[l] = static_cast<uint8_t>(m ? p.i1[x + l] - b.base : 0);
+      const bool used = reads_taps(p, x + l);
+      b.rel0[l] = static_cast<uint8_t>(used ? p.i0[x + l] - lo : 0);
+      b.rel1[l] = static_cast<uint8_t>(used ? p.i1[x + l] - lo : 0);
     }
-    if (!rounds) continue;
-    // Scatter plan: source v (a-taps 0..L-1, b-taps L..2L-1) adds to window position
-    // pos(v); round r carries the r-th source (in order of v) of every position.
-    std::memset(b.idx, 0, sizeof(b.idx));
-    std::memset(b.mask, 0, sizeof(b.mask));
-    uint8_t count[2 * L] = {};
-    int n_rounds = 0;
-    for (int v = 0; v < 2 * L && n_rounds >= 0; ++v) {
-      const int l = v % L;
-      const T weight = v < L ? p.wa[x + l] : p.wb[x + l];
-      if (weight == T(0)) continue;
-      const int pos = v < L ? b.rel0[l] : b.rel1[l];
-      const int r = count[pos]++;
-      if (r >= kMaxRounds) {
-        n_rounds = -1;
-        break;
-      }
-      b.idx[r][pos / L][pos % L] = static_cast<uint8_t>(v);
-      b.mask[r][pos / L] |= 1u << (pos % L);
-      n_rounds = r + 1 > n_rounds ? r + 1 : n_rounds;
-    }
-    b.rounds = static_cast<int8_t>(n_rounds);
   }
 }
 
-template <class V, int L>
-inline void load_window(const typename V::T* F, const Block<L>& b, typename V::V& lo,
+// Slot s of target t holds its s-th CSR entry: the same terms in the same order as
+// scatter_range.
+template <int L, class T>
+void plan_target_blocks(const Csr<T>& q, int64_t W, Window* wins, Slot<L, T>* slots) {
+  for (int64_t k = 0; k < W / L; ++k) {
+    const int64_t t = k * L;
+    int64_t lo = W, hi = -1, n = 0;
+    for (int l = 0; l < L; ++l) {
+      const int64_t e0 = q.off[t + l], e1 = q.off[t + l + 1];
+      if (e1 == e0) continue;
+      n = e1 - e0 > n ? e1 - e0 : n;
+      lo = q.src[e0] < lo ? q.src[e0] : lo;  // sources ascend within a target
+      hi = q.src[e1 - 1] > hi ? q.src[e1 - 1] : hi;
+    }
+    if (n == 0) {
+      wins[k] = Window{0, 0, 0};
+      continue;
+    }
+    wins[k] = make_window(lo, hi, W, L);
+    if (wins[k].n < 0 || n > kMaxSlots) {
+      wins[k].n = -1;
+      continue;
+    }
+    wins[k].n = static_cast<int32_t>(n);
+    Slot<L, T>* sl = slots + k * kMaxSlots;
+    for (int s = 0; s < n; ++s) {
+      sl[s].mask = 0;
+      for (int l = 0; l < L; ++l) {
+        const int64_t e = q.off[t + l] + s;
+        const bool has = e < q.off[t + l + 1];
+        sl[s].w[l] = has ? q.wt[e] : T(0);
+        sl[s].idx[l] = static_cast<uint8_t>(has ? q.src[e] - lo : 0);
+        sl[s].mask |= has ? 1u << l : 0u;
+      }
+    }
+  }
+}
+
+template <class V>
+inline void load_window(const typename V::T* row, const Window& win, typename V::V& lo,
                         typename V::V& hi) {
-  const typename V::T* w = F + b.base;
-  if (b.avail == 2 * L) {
+  constexpr int L = V::L;
+  const typename V::T* w = row + win.base;
+  if (win.avail == 2 * L) {
     lo = V::load(w);
     hi = V::load(w + L);
-  } else if (b.avail > L) {
+  } else if (win.avail > L) {
     lo = V::load(w);
-    hi = V::load_n(w + L, b.avail - L);
+    hi = V::load_n(w + L, win.avail - L);
   } else {
-    lo = V::load_n(w, b.avail);
+    lo = V::load_n(w, win.avail);
     hi = V::zero();
   }
 }
 
 // ---------------------------------------------------------------------------
-// Scratch memory of one call: the plan, the backward accumulators, the blocks.
+// Scratch memory of one call (one chunk of rows): the plan and the block tables.
 template <class T, int L>
 struct Scratch {
   Plan<T> plan;
-  T* accd;   // [W]
-  T* gfrow;  // [W + 2L]: a window may reach past the row end
-  Block<L>* blocks;
+  Csr<T> csr;
+  T* accd;  // [W]: the disparity-gradient sums of the row
+  TapBlock<L>* taps;
+  Window* wins;
+  Slot<L, T>* slots;
 };
 
 inline int64_t align64(int64_t n) { return (n + 63) & ~int64_t(63); }
 
-// Lays out the scratch at `base` (or only sizes it, base == nullptr); returns bytes.
+// Lays the scratch out at `base` (or only sizes it, base == nullptr); returns bytes.
 template <class T, int L>
 int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
-  const int64_t W = s.W;
+  const int64_t W = s.W, nblk = L > 1 ? W / L : 0;
   int64_t off = 0;
   auto take = [&](int64_t bytes) -> char* {
     char* p = base ? base + off : nullptr;
@@ -357,9 +429,20 @@ int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
   sc->plan.wb = reinterpret_cast<T*>(take(W * sizeof(T)));
   sc->plan.ga = reinterpret_cast<T*>(take(W * sizeof(T)));
   sc->plan.gb = reinterpret_cast<T*>(take(W * sizeof(T)));
-  sc->accd = backward ? reinterpret_cast<T*>(take(W * sizeof(T))) : nullptr;
-  sc->gfrow = backward ? reinterpret_cast<T*>(take((W + 2 * L) * sizeof(T))) : nullptr;
-  sc->blocks = L > 1 ? reinterpret_cast<Block<L>*>(take((W / L) * sizeof(Block<L>))) : nullptr;
+  sc->taps = reinterpret_cast<TapBlock<L>*>(take(nblk * sizeof(TapBlock<L>)));
+  sc->csr = Csr<T>{};
+  sc->accd = nullptr;
+  sc->wins = nullptr;
+  sc->slots = nullptr;
+  if (backward) {
+    sc->accd = reinterpret_cast<T*>(take(W * sizeof(T)));
+    sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
+    sc->csr.cur = reinterpret_cast<int64_t*>(take(W * 8));
+    sc->csr.src = reinterpret_cast<int64_t*>(take(2 * W * 8));
+    sc->csr.wt = reinterpret_cast<T*>(take(2 * W * sizeof(T)));
+    sc->wins = reinterpret_cast<Window*>(take(nblk * sizeof(Window)));
+    sc->slots = reinterpret_cast<Slot<L, T>*>(take(nblk * kMaxSlots * sizeof(Slot<L, T>)));
+  }
   return off;
 }
 
@@ -372,6 +455,16 @@ int64_t scratch_bytes(const Shape& s, int64_t elem_size, bool backward) {
   return carve(s, backward, nullptr, &sc);
 }
 
+// The next channel's row is H * W elements away, on another page, where the hardware
+// prefetcher would start cold: each block fetches its line of that row ahead of time.
+template <class T, int L>
+inline void prefetch_line(const T* next_row, int64_t k, int rw) {
+  if (L * sizeof(T) >= 64 || k % (64 / (L * sizeof(T))) == 0) {
+    if (rw) __builtin_prefetch(next_row + k * L, 1, 3);
+    else __builtin_prefetch(next_row + k * L, 0, 3);
+  }
+}
+
 // ---------------------------------------------------------------------------
 template <class T>
 void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
@@ -379,26 +472,29 @@ void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin,
   constexpr int L = V::L;
   Scratch<T, L> sc;
   carve(s, false, static_cast<char*>(scratch), &sc);
-  const int64_t C = s.C, H = s.H, W = s.W;
+  const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
   const int64_t nblk = L > 1 ? W / L : 0;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
     plan_row(s, p.disparity + item * W, sc.plan, p.mask ? p.mask + item * W : nullptr);
-    if constexpr (L > 1) plan_blocks<L>(sc.plan, W, sc.blocks, nblk, false);
+    if constexpr (L > 1) plan_tap_blocks<L>(sc.plan, W, sc.taps);
     for (int64_t c = 0; c < C; ++c) {
       const int64_t off = ((b * C + c) * H + y) * W;
       const T* F = p.features + off;
       T* out = p.out + off;
+      const int64_t ahead = c + 1 < C ? HW : 0;
       if constexpr (L > 1) {
         for (int64_t k = 0; k < nblk; ++k) {
-          const Block<L>& blk = sc.blocks[k];
+          const TapBlock<L>& blk = sc.taps[k];
           const int64_t x = k * L;
-          if (!blk.fits) {
+          prefetch_line<T, L>(F + ahead, k, 0);
+          prefetch_line<T, L>(out + ahead, k, 1);
+          if (blk.win.n < 0) {
             forward_range(sc.plan, F, out, x, x + L);
             continue;
           }
           typename V::V lo, hi;
-          load_window<V>(F, blk, lo, hi);
+          load_window<V>(F, blk.win, lo, hi);
           const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
           const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
           V::store(out + x, V::fmadd(V::load(sc.plan.wa + x), fa,
@@ -416,63 +512,70 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
   constexpr int L = V::L;
   Scratch<T, L> sc;
   carve(s, true, static_cast<char*>(scratch), &sc);
-  const int64_t C = s.C, H = s.H, W = s.W;
+  const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
   const int64_t nblk = L > 1 ? W / L : 0;
-  T* gf = p.grad_features ? sc.gfrow : nullptr;
-  T* accd = p.grad_disparity ? sc.accd : nullptr;
+  const bool need_f = p.grad_features != nullptr, need_d = p.grad_disparity != nullptr;
+  T* accd = sc.accd;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
     plan_row(s, p.disparity + item * W, sc.plan, static_cast<T*>(nullptr));
-    if constexpr (L > 1) plan_blocks<L>(sc.plan, W, sc.blocks, nblk, gf != nullptr);
-    if (accd) std::memset(accd, 0, W * sizeof(T));
+    if (need_f) plan_csr(sc.plan, W, sc.csr);
+    if constexpr (L > 1) {
+      if (need_d) plan_tap_blocks<L>(sc.plan, W, sc.taps);
+      if (need_f) plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
+    }
+    if (need_d) std::memset(accd, 0, W * sizeof(T));
     // Channels in order: the disparity gradient sums over c = 0, 1, ... in a fixed order.
     for (int64_t c = 0; c < C; ++c) {
       const int64_t off = ((b * C + c) * H + y) * W;
-      const T* F = accd ? p.features + off : nullptr;
       const T* g = p.grad_out + off;
-      if (gf) std::memset(gf, 0, (W + 2 * L) * sizeof(T));
+      const T* F = need_d ? p.features + off : nullptr;
+      T* gf = need_f ? p.grad_features + off : nullptr;
+      const int64_t ahead = c + 1 < C ? HW : 0;
       if constexpr (L > 1) {
         for (int64_t k = 0; k < nblk; ++k) {
-          const Block<L>& blk = sc.blocks[k];
           const int64_t x = k * L;
-          if (!blk.fits) {
-            if (gf) scatter_range(sc.plan, g, gf, x, x + L);
-            if (accd) slope_range(sc.plan, F, g, accd, x, x + L);
-            continue;
+          prefetch_line<T, L>(g + ahead, k, 0);
+          if (need_d) {
+            prefetch_line<T, L>(F + ahead, k, 0);
+            const TapBlock<L>& blk = sc.taps[k];
+            if (blk.win.n < 0) {
+              slope_range(sc.plan, F, g, accd, x, x + L);
+            } else {
+              typename V::V lo, hi;
+              load_window<V>(F, blk.win, lo, hi);
+              const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
+              const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
+              const typename V::V slope = V::fmadd(V::load(sc.plan.ga + x), fa,
+                                                   V::mul(V::load(sc.plan.gb + x), fb));
+              V::store(accd + x, V::fmadd(V::load(g + x), slope, V::load(accd + x)));
+            }
           }
-          const typename V::V gv = V::load(g + x);
-          if (accd) {
-            typename V::V lo, hi;
-            load_window<V>(F, blk, lo, hi);
-            const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
-            const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
-            const typename V::V slope = V::fmadd(V::load(sc.plan.ga + x), fa,
-                                                 V::mul(V::load(sc.plan.gb + x), fb));
-            V::store(accd + x, V::fmadd(gv, slope, V::load(accd + x)));
-          }
-          if (gf) {
-            if (blk.rounds < 0) {
-              scatter_range(sc.plan, g, gf, x, x + L);
-            } else if (blk.rounds > 0) {
-              const typename V::V ca = V::mul(V::load(sc.plan.wa + x), gv);
-              const typename V::V cb = V::mul(V::load(sc.plan.wb + x), gv);
-              typename V::V acc_lo = V::zero(), acc_hi = V::zero();
-              for (int r = 0; r < blk.rounds; ++r) {
-                acc_lo = V::add(acc_lo, V::perm2z(blk.mask[r][0], ca, V::idx(blk.idx[r][0]), cb));
-                acc_hi = V::add(acc_hi, V::perm2z(blk.mask[r][1], ca, V::idx(blk.idx[r][1]), cb));
+          if (need_f) {
+            prefetch_line<T, L>(gf + ahead, k, 1);
+            const Window& win = sc.wins[k];
+            if (win.n < 0) {
+              scatter_range(sc.csr, g, gf, x, x + L);
+            } else {
+              typename V::V acc = V::zero();
+              if (win.n > 0) {
+                typename V::V lo, hi;
+                load_window<V>(g, win, lo, hi);
+                const Slot<L, T>* sl = sc.slots + k * kMaxSlots;
+                for (int j = 0; j < win.n; ++j) {
+                  acc = V::fmadd(V::load(sl[j].w), V::perm2z(sl[j].mask, lo, V::idx(sl[j].idx), hi),
+                                 acc);
+                }
               }
-              T* win = gf + blk.base;
-              V::store(win, V::add(V::load(win), acc_lo));
-              V::store(win + L, V::add(V::load(win + L), acc_hi));
+              V::store(gf + x, acc);
             }
           }
         }
       }
-      if (gf) scatter_range(sc.plan, g, gf, nblk * L, W);
-      if (accd) slope_range(sc.plan, F, g, accd, nblk * L, W);
-      if (gf) std::memcpy(p.grad_features + off, gf, W * sizeof(T));
+      if (need_d) slope_range(sc.plan, F, g, accd, nblk * L, W);
+      if (need_f) scatter_range(sc.csr, g, gf, nblk * L, W);
     }
-    if (accd) std::memcpy(p.grad_disparity + item * W, accd, W * sizeof(T));
+    if (need_d) std::memcpy(p.grad_disparity + item * W, accd, W * sizeof(T));
   }
 }
 
