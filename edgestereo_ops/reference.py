@@ -90,18 +90,25 @@ def edge_aware_smoothness(
 ) -> torch.Tensor:
     """(1/N) sum |dx d| exp(-beta |dx E|) + |dy d| exp(-beta |dy E|) over terms inside the image."""
     check_smoothness_args(disparity, edge, beta, mask, reduction)
-    tx = (disparity[..., :, 1:] - disparity[..., :, :-1]).abs() * torch.exp(
-        -beta * (edge[..., :, 1:] - edge[..., :, :-1]).abs()
-    )
-    ty = (disparity[..., 1:, :] - disparity[..., :-1, :]).abs() * torch.exp(
-        -beta * (edge[..., 1:, :] - edge[..., :-1, :]).abs()
-    )
+    ddx = disparity[..., :, 1:] - disparity[..., :, :-1]
+    dex = edge[..., :, 1:] - edge[..., :, :-1]
+    ddy = disparity[..., 1:, :] - disparity[..., :-1, :]
+    dey = edge[..., 1:, :] - edge[..., :-1, :]
     if mask is not None:
         valid = mask.bool()
-        # Masked-out terms do not exist (torch.where, so that whatever an invalid
-        # pixel holds, even NaN, does not leak into the loss).
-        tx = torch.where(valid[..., :, 1:] & valid[..., :, :-1], tx, torch.zeros_like(tx))
-        ty = torch.where(valid[..., 1:, :] & valid[..., :-1, :], ty, torch.zeros_like(ty))
+        vx = valid[..., :, 1:] & valid[..., :, :-1]
+        vy = valid[..., 1:, :] & valid[..., :-1, :]
+        # Masked-out differences are zeroed before abs/exp as well as the terms
+        # after: a single torch.where keeps an invalid pixel's NaN out of the loss
+        # but not out of the gradient (0 * NaN in the backward of abs and exp).
+        ddx, dex = torch.where(vx, ddx, 0.0), torch.where(vx, dex, 0.0)
+        ddy, dey = torch.where(vy, ddy, 0.0), torch.where(vy, dey, 0.0)
+    tx = ddx.abs() * torch.exp(-beta * dex.abs())
+    ty = ddy.abs() * torch.exp(-beta * dey.abs())
+    if mask is not None:
+        # Masked-out terms do not exist (also when beta = inf makes them 0 * NaN).
+        tx = torch.where(vx, tx, torch.zeros_like(tx))
+        ty = torch.where(vy, ty, torch.zeros_like(ty))
     # Per pixel: its x-term (to the right neighbour) plus its y-term (to the one below).
     per_pixel = F.pad(tx, (0, 1)) + F.pad(ty, (0, 0, 0, 1))
     if reduction == "none":
