@@ -8,12 +8,15 @@ on other devices the public functions fall back to the pure-torch references in
 from . import reference
 from ._lib import best_cpu_capability, cpu_capability, force_cpu_capability, set_cpu_capability
 from .correlation import Correlation1d, correlation1d
+from .smoothness import EdgeAwareSmoothnessLoss, edge_aware_smoothness
 
 __version__ = "0.1.0"
 
 __all__ = [
     "correlation1d",
     "Correlation1d",
+    "edge_aware_smoothness",
+    "EdgeAwareSmoothnessLoss",
     "cpu_capability",
     "best_cpu_capability",
     "set_cpu_capability",

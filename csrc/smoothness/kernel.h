@@ -1,0 +1,63 @@
+// Plain C++ interface between the ATen entry point (smoothness.cpp) and the per-ISA
+// kernel files (kernel_<isa>.cpp), which include no torch headers (see
+// csrc/correlation1d/kernel.h for why).
+#pragma once
+
+#include <cstdint>
+
+namespace edgestereo {
+namespace smoothness {
+
+// Contiguous [B, 1, H, W] tensors seen as R = B * H rows of W pixels; row r is row
+// y = r % H of image r / H. A y-term links row r to row r + 1 only when y < H - 1.
+struct Shape {
+  int64_t B, H, W;
+};
+
+// Work items are fixed blocks of `rows_per_item` consecutive rows (the last one may
+// be shorter). Their size depends on the shape only, never on the thread count, so
+// the per-item partial sums, added in item order, give bitwise the same loss
+// whatever the partition over threads.
+int64_t forward_rows_per_item(const Shape& s);
+int64_t backward_rows_per_item(const Shape& s);
+constexpr int64_t kMaxForwardItems = 1024;  // forward_rows_per_item keeps items <= this
+
+template <class T>
+struct ForwardArgs {
+  const T* d;            // disparity
+  const T* e;            // edge map
+  const uint8_t* valid;  // mask (nonzero = valid pixel), or null
+  T neg_beta;            // -beta
+  int64_t rows_per_item;
+  T* out;                // reduction 'none': per-pixel loss [B, 1, H, W]; else null
+  double* partial;       // else: one sum per item
+  int64_t* count;        // with a mask and reduction 'mean': valid pixels per item
+};
+
+template <class T>
+struct BackwardArgs {
+  const T* d;
+  const T* e;
+  const uint8_t* valid;  // or null
+  T neg_beta;
+  int64_t rows_per_item;
+  const T* grad_out;     // reduction 'none': [B, 1, H, W]; else null and `scale` is used
+  T scale;               // d loss / d term for 'mean' / 'sum'
+  T* grad_d;             // null when not needed
+  T* grad_e;             // null when not needed
+};
+
+struct Kernels {
+  // Items [begin, end): rows [begin * rows_per_item, min(end * rows_per_item, B * H)).
+  void (*forward_f32)(const Shape&, const ForwardArgs<float>&, int64_t begin, int64_t end);
+  void (*forward_f64)(const Shape&, const ForwardArgs<double>&, int64_t begin, int64_t end);
+  void (*backward_f32)(const Shape&, const BackwardArgs<float>&, int64_t begin, int64_t end);
+  void (*backward_f64)(const Shape&, const BackwardArgs<double>&, int64_t begin, int64_t end);
+};
+
+extern const Kernels kernels_portable;
+extern const Kernels kernels_avx2;
+extern const Kernels kernels_avx512;
+
+}  // namespace smoothness
+}  // namespace edgestereo

@@ -1,0 +1,10 @@
+// The smoothness kernels compiled for the portable path (scalar code, baseline ISA).
+#define ES_ISA_NS isa_portable
+#define ES_SIMD_LEVEL 0
+#include "smoothness/kernel_impl.h"
+
+namespace edgestereo {
+namespace smoothness {
+const Kernels kernels_portable = isa_portable::kernels;
+}  // namespace smoothness
+}  // namespace edgestereo

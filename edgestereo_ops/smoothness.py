@@ -1,0 +1,131 @@
+"""Edge-aware smoothness loss (EdgeStereo, Eq. 3): function, nn.Module, and the fake
+and autograd registrations of the dispatcher op ``edgestereo_ops::edge_aware_smoothness``."""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from . import reference
+from ._checks import REDUCTIONS, check_smoothness_args
+from ._lib import _ops
+
+__all__ = ["edge_aware_smoothness", "EdgeAwareSmoothnessLoss"]
+
+_forward_op = _ops.edge_aware_smoothness.default
+
+
+def edge_aware_smoothness(
+    disparity: torch.Tensor,
+    edge: torch.Tensor,
+    beta: float = 2.0,
+    mask: torch.Tensor | None = None,
+    reduction: str = "mean",
+) -> torch.Tensor:
+    r"""Edge-aware smoothness of a disparity map: it may jump where ``edge`` is strong.
+
+    With forward differences :math:`\partial_x f(y, x) = f(y, x + 1) - f(y, x)` and
+    :math:`\partial_y f(y, x) = f(y + 1, x) - f(y, x)`:
+
+    .. math::
+        L = \frac{1}{N} \sum_{b, y, x}
+            |\partial_x d| \, e^{-\beta |\partial_x E|} + |\partial_y d| \, e^{-\beta |\partial_y E|}
+
+    A term exists only where both pixels it spans are inside the image (and valid,
+    with a mask); :math:`N = B H W`, or the number of valid pixels with a mask (a mask
+    with no valid pixel gives 0). ``beta = 0`` is plain L1 smoothness. The derivative
+    of :math:`|t|` at :math:`t = 0` is 0, as in torch. Differentiable in ``disparity``
+    and ``edge`` (only the gradients that are required are computed).
+
+    The native CPU kernel sums in double, in a fixed order: the loss is bitwise the
+    same for any thread count. Other devices run the pure-torch reference.
+
+    Args:
+        disparity: ``Tensor[B, 1, H, W]``, float32 or float64.
+        edge: ``Tensor[B, 1, H, W]`` (the edge map E), same shape, dtype and device.
+        beta: edge sensitivity, >= 0.
+        mask: optional bool or floating ``Tensor[B, 1, H, W]``; a pixel is valid
+            where it is nonzero (``mask.bool()``). Whatever an invalid pixel holds,
+            NaN included, does not reach the loss or the gradients.
+        reduction: ``'mean'`` (divide by N), ``'sum'``, or ``'none'``: a
+            ``Tensor[B, 1, H, W]`` whose pixel (y, x) holds its x-term plus its
+            y-term (its sum divided by N is the mean).
+
+    Returns:
+        A 0-D tensor (``'mean'``, ``'sum'``) or ``Tensor[B, 1, H, W]`` (``'none'``).
+
+    Example:
+        >>> d = torch.zeros(1, 1, 4, 4); d[..., 2:] = 1.0   # a vertical step
+        >>> e = torch.zeros(1, 1, 4, 4); e[..., 2:] = 10.0  # an edge where it steps
+        >>> float(edge_aware_smoothness(d, torch.zeros_like(e), reduction="sum"))
+        4.0
+        >>> float(edge_aware_smoothness(d, e, reduction="sum")) < 1e-8
+        True
+    """
+    check_smoothness_args(disparity, edge, beta, mask, reduction)
+    if disparity.device.type != "cpu":
+        return reference.edge_aware_smoothness(disparity, edge, beta, mask, reduction)
+    return _forward_op(disparity, edge, float(beta), mask, reduction)
+
+
+class EdgeAwareSmoothnessLoss(nn.Module):
+    """:func:`edge_aware_smoothness` as a module: ``loss(disparity, edge, mask=None)``."""
+
+    def __init__(self, beta: float = 2.0, reduction: str = "mean"):
+        super().__init__()
+        if isinstance(beta, bool) or not isinstance(beta, (int, float)):
+            raise TypeError(f"beta: expected a float, got {type(beta).__name__}")
+        if not beta >= 0:
+            raise ValueError(f"beta: expected beta >= 0, got {beta}")
+        if reduction not in REDUCTIONS:
+            raise ValueError(f"reduction: expected one of {REDUCTIONS}, got {reduction!r}")
+        self.beta = float(beta)
+        self.reduction = reduction
+
+    def forward(
+        self, disparity: torch.Tensor, edge: torch.Tensor, mask: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        return edge_aware_smoothness(disparity, edge, self.beta, mask, self.reduction)
+
+    def extra_repr(self) -> str:
+        return f"beta={self.beta}, reduction={self.reduction!r}"
+
+
+# --- dispatcher registrations: fake (meta) kernels and autograd -------------------
+
+
+def _fake_checks(disparity, edge, beta, mask, reduction):
+    torch._check(
+        disparity.dim() == 4 and disparity.shape[1] == 1,
+        lambda: f"disparity: expected [B, 1, H, W], got shape {tuple(disparity.shape)}",
+    )
+    torch._check(edge.shape == disparity.shape, lambda: "edge: expected the shape of disparity")
+    torch._check(edge.dtype == disparity.dtype, lambda: "edge: expected the dtype of disparity")
+    torch._check(beta >= 0, lambda: f"beta: expected beta >= 0, got {beta}")
+    torch._check(reduction in REDUCTIONS, lambda: f"reduction: expected one of {REDUCTIONS}")
+    if mask is not None:
+        torch._check(mask.shape == disparity.shape, lambda: "mask: expected the shape of disparity")
+
+
+@torch.library.register_fake("edgestereo_ops::edge_aware_smoothness")
+def _smoothness_fake(disparity, edge, beta, mask, reduction):
+    _fake_checks(disparity, edge, beta, mask, reduction)
+    if reduction == "none":
+        return disparity.new_empty(disparity.shape)
+    return disparity.new_empty(())
+
+
+@torch.library.register_fake("edgestereo_ops::edge_aware_smoothness_backward")
+def _smoothness_backward_fake(
+    grad_output, disparity, edge, beta, mask, reduction, need_disparity, need_edge
+):
+    _fake_checks(disparity, edge, beta, mask, reduction)
+    grad_d = disparity.new_empty(disparity.shape if need_disparity else (0,))
+    grad_e = disparity.new_empty(disparity.shape if need_edge else (0,))
+    return grad_d, grad_e
+
+
+# The autograd kernel is registered in C++ (csrc/smoothness/autograd.cpp), not with
+# torch.library.register_autograd: that Python layer alone costs ~45 us per forward +
+# backward, more than the whole loss takes at the pyramid's smallest scale. Its
+# backward calls edgestereo_ops::edge_aware_smoothness_backward, whose fake kernel is
+# above, so torch.compile and opcheck trace it like any other op.
