@@ -53,6 +53,8 @@ struct Kernels {
   void (*forward_f64)(const Shape&, const ForwardArgs<double>&, int64_t begin, int64_t end);
   void (*backward_f32)(const Shape&, const BackwardArgs<float>&, int64_t begin, int64_t end);
   void (*backward_f64)(const Shape&, const BackwardArgs<double>&, int64_t begin, int64_t end);
+  // Nonzero bytes of valid[0, n): N of a masked 'mean' in the backward.
+  int64_t (*count_valid)(const uint8_t* valid, int64_t n);
 };
 
 extern const Kernels kernels_portable;

@@ -280,10 +280,9 @@ void backward_entry(const Shape& s, const BackwardArgs<T>& a, int64_t begin, int
 }  // namespace
 
 extern const Kernels kernels = {
-    forward_entry<float, Simd<float>>,
-    forward_entry<double, Simd<double>>,
-    backward_entry<float, Simd<float>>,
-    backward_entry<double, Simd<double>>,
+    forward_entry<float, Simd<float>>,   forward_entry<double, Simd<double>>,
+    backward_entry<float, Simd<float>>,  backward_entry<double, Simd<double>>,
+    count_nonzero,
 };
 
 }  // namespace ES_ISA_NS

@@ -1,6 +1,6 @@
 // The few vector operations the smoothness kernels need, for one ISA, plus an exp
 // built on them. Included only by kernel_impl.h, i.e. inside the ISA namespace
-// ES_ISA_NS, with ES_SIMD_LEVEL 0 (portable scalar code), 1 (AVX2 + FMA) or 2
+// ES_ISA_NS, with ES_SIMD_LEVEL 0 (portable: GCC vector extensions), 1 (AVX2 + FMA) or 2
 // (AVX-512 F/BW/DQ/VL). S = Simd<T> gives:
 //   V (a vector of N lanes of T), M (a lane mask), load/store of all lanes or of the
 //   first n, lanes(n) (the first n lanes), valid(m, n) (lanes whose mask byte is
@@ -256,83 +256,133 @@ struct Simd<double> {
   }
 };
 
-#else  // ES_SIMD_LEVEL == 0: one lane of plain C++
+#else  // ES_SIMD_LEVEL == 0: 16-byte GCC/Clang vector extensions (SSE2 on x86-64)
 
+// Per element type: the lane type, its same-width integer, and the bit layout.
 template <class T>
-struct ScalarBits;
+struct Lanes;
 template <>
-struct ScalarBits<float> {
-  using U = uint32_t;
+struct Lanes<float> {
+  typedef float V __attribute__((vector_size(16)));
+  typedef int32_t M __attribute__((vector_size(16)));  // -1 / 0 lanes
+  using I = int32_t;
   static constexpr int mant = 23, bias = 127;
   static constexpr float shifter = 12582912.0f;  // 1.5 * 2^23: x + s - s rounds x
 };
 template <>
-struct ScalarBits<double> {
-  using U = uint64_t;
+struct Lanes<double> {
+  typedef double V __attribute__((vector_size(16)));
+  typedef int64_t M __attribute__((vector_size(16)));
+  using I = int64_t;
   static constexpr int mant = 52, bias = 1023;
   static constexpr double shifter = 6755399441055744.0;  // 1.5 * 2^52
 };
 
 template <class TT>
-struct ScalarSimd {
+struct VecExt {
   using T = TT;
-  using V = T;
-  using M = bool;
-  static constexpr int64_t N = 1;
-  static M lanes(int64_t n) { return n > 0; }
-  static V zero() { return T(0); }
-  static V set1(T x) { return x; }
-  static V load(const T* p) { return *p; }
-  static V load(const T* p, int64_t n) { return n > 0 ? *p : T(0); }
-  static void store(T* p, V v) { *p = v; }
-  static void store(T* p, V v, int64_t n) {
-    if (n > 0) *p = v;
+  using L = Lanes<T>;
+  using V = typename L::V;
+  using M = typename L::M;
+  using I = typename L::I;
+  static constexpr int64_t N = 16 / sizeof(T);
+  static M lanes(int64_t n) {
+    M iota{};
+    for (int64_t i = 0; i < N; ++i) iota[i] = I(i);
+    return iota < I(n < N ? n : N);
   }
-  static M valid(const uint8_t* m, int64_t n) { return n > 0 && *m != 0; }
-  static M both(M a, M b) { return a && b; }
-  static int64_t count(M m) { return m ? 1 : 0; }
-  static V select(M m, V v) { return m ? v : T(0); }
+  static V zero() { return V{}; }
+  static V set1(T x) {  // (not V{} + x: +0 + -0 is +0, and -0 is the sign mask)
+    V v;
+    for (int64_t i = 0; i < N; ++i) v[i] = x;
+    return v;
+  }
+  static V load(const T* p) {
+    V v;
+    __builtin_memcpy(&v, p, sizeof(V));
+    return v;
+  }
+  static V load(const T* p, int64_t n) {
+    V v{};
+    for (int64_t i = 0; i < n && i < N; ++i) v[i] = p[i];
+    return v;
+  }
+  static void store(T* p, V v) { __builtin_memcpy(p, &v, sizeof(V)); }
+  static void store(T* p, V v, int64_t n) {
+    for (int64_t i = 0; i < n && i < N; ++i) p[i] = v[i];
+  }
+  static M valid(const uint8_t* m, int64_t n) {
+    M r{};
+    for (int64_t i = 0; i < n && i < N; ++i) r[i] = m[i] != 0 ? I(-1) : I(0);
+    return r;
+  }
+  static M both(M a, M b) { return a & b; }
+  static int64_t count(M m) {
+    int64_t c = 0;
+    for (int64_t i = 0; i < N; ++i) c += m[i] != 0;
+    return c;
+  }
+  static V select(M m, V v) { return (V)((M)v & m); }
   static V add(V a, V b) { return a + b; }
   static V sub(V a, V b) { return a - b; }
   static V mul(V a, V b) { return a * b; }
   static V fmadd(V a, V b, V c) { return a * b + c; }  // no FMA on the baseline ISA
-  static V abs(V a) {
-    if constexpr (sizeof(T) == 4) {
-      return __builtin_fabsf(a);
-    } else {
-      return __builtin_fabs(a);
-    }
+  static V abs(V a) { return (V)((M)a & ~(M)set1(T(-0.0))); }
+  static V sgn(V a) {
+    return (V)(((M)set1(T(1)) & (a > T(0))) | ((M)set1(T(-1)) & (a < T(0))));
   }
-  static V sgn(V a) { return T(int(a > T(0)) - int(a < T(0))); }
-  static V clamp(V x, T lo, T hi) { return x < lo ? lo : (x > hi ? hi : x); }  // NaN passes
-  static V round(V x) {  // |x| < 2^22 here (x is clamped first)
-    return (x + ScalarBits<T>::shifter) - ScalarBits<T>::shifter;
+  static V clamp(V x, T lo, T hi) {  // comparisons with NaN are false: NaN passes
+    x = x < lo ? set1(lo) : x;
+    return x > hi ? set1(hi) : x;
   }
+  static V round(V x) { return (x + L::shifter) - L::shifter; }  // |x| < 2^22 here
+  // p * 2^n for integral n in two exact power-of-two steps (see the AVX2 path).
   static V ldexp(V p, V n) {
-    if (!(n == n)) return n;  // NaN: never convert it to an integer
-    using B = ScalarBits<T>;
-    using U = typename B::U;
-    const int ni = int(n), k1 = ni >> 1, k2 = ni - k1;
-    const U b1 = U(k1 + B::bias) << B::mant, b2 = U(k2 + B::bias) << B::mant;
-    T s1, s2;
-    __builtin_memcpy(&s1, &b1, sizeof(T));
-    __builtin_memcpy(&s2, &b2, sizeof(T));
+    n = n == n ? n : V{};  // never convert a NaN (p is NaN then anyway)
+    const M ni = __builtin_convertvector(n, M);
+    const M k1 = ni >> 1, k2 = ni - k1;
+    const V s1 = (V)((k1 + L::bias) << L::mant), s2 = (V)((k2 + L::bias) << L::mant);
     return (p * s1) * s2;
   }
   struct Acc {
-    double a;
+    double a[N];
   };
-  static Acc acc_zero() { return {0.0}; }
-  static void acc_add(Acc& a, V v) { a.a += double(v); }
-  static double acc_sum(const Acc& a) { return a.a; }
+  static Acc acc_zero() { return Acc{}; }
+  static void acc_add(Acc& acc, V v) {
+    for (int64_t i = 0; i < N; ++i) acc.a[i] += double(v[i]);
+  }
+  static double acc_sum(const Acc& acc) {
+    double s = 0;
+    for (int64_t i = 0; i < N; ++i) s += acc.a[i];
+    return s;
+  }
 };
 
 template <>
-struct Simd<float> : ScalarSimd<float> {};
+struct Simd<float> : VecExt<float> {};
 template <>
-struct Simd<double> : ScalarSimd<double> {};
+struct Simd<double> : VecExt<double> {};
 
 #endif
+
+// Number of nonzero bytes in p[0, n) (the valid pixels of a mask).
+inline int64_t count_nonzero(const uint8_t* p, int64_t n) {
+  int64_t c = 0, i = 0;
+#if ES_SIMD_LEVEL == 2
+  for (; i + 64 <= n; i += 64) {
+    const __m512i b = _mm512_loadu_si512(p + i);
+    c += __builtin_popcountll(_mm512_test_epi8_mask(b, b));
+  }
+#elif ES_SIMD_LEVEL == 1
+  for (; i + 32 <= n; i += 32) {
+    const __m256i b = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + i));
+    const unsigned zero = unsigned(_mm256_movemask_epi8(_mm256_cmpeq_epi8(b, _mm256_setzero_si256())));
+    c += 32 - __builtin_popcount(zero);
+  }
+#endif
+  for (; i < n; ++i) c += p[i] != 0;
+  return c;
+}
 
 // exp(x), x of any value: Cody-Waite reduction x = n ln2 + r with |r| <= ln2 / 2, a
 // Taylor polynomial of degree 7 (float) or 13 (double) whose truncation error is

@@ -82,14 +82,6 @@ const uint8_t* bytes_of(const at::Tensor& valid) {
                          : nullptr;
 }
 
-int64_t count_valid(const at::Tensor& valid) {
-  const uint8_t* p = bytes_of(valid);
-  const int64_t n = valid.numel();
-  int64_t c = 0;
-  for (int64_t i = 0; i < n; ++i) c += p[i] != 0;
-  return c;
-}
-
 int64_t grain(int64_t pixels_per_thread, int64_t rows_per_item, int64_t W) {
   const int64_t per_item = rows_per_item * (W > 0 ? W : 1);
   const int64_t g = (pixels_per_thread + per_item - 1) / per_item;
@@ -169,7 +161,8 @@ void backward_typed(const Shape& s, const at::Tensor& G, const at::Tensor& D, co
   } else {
     double scale = double(*G.const_data_ptr<T>());
     if (red == Reduction::mean) {
-      const int64_t n = valid.defined() ? count_valid(valid) : s.B * s.H * s.W;
+      const int64_t n =
+          valid.defined() ? k.count_valid(bytes_of(valid), valid.numel()) : s.B * s.H * s.W;
       // No valid pixel: no term exists and the loss is the constant 0.
       scale = n > 0 ? scale / double(n) : 0.0;
     }
