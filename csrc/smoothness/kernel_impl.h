@@ -153,7 +153,7 @@ struct Flux {
 
 // Fluxes of row r at columns [x, x + n); x-terms exist for the first nx of them.
 template <class S, bool Masked, bool PerPixel, bool Full, bool XTerms>
-inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r,
+inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, bool down,
                       int64_t x, int64_t n, int64_t nx, int64_t i, const Flux<typename S::T>& f) {
   using T = typename S::T;
   using V = typename S::V;
@@ -188,7 +188,7 @@ inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int6
       fluxes(dq, eq, S::lanes(nx), !Full, f.xd + i, f.xe + i, n);
     }
   }
-  if (r % s.H < s.H - 1) {
+  if (down) {
     const V dq = ld<S, Full>(a.d + off + W, n), eq = ld<S, Full>(a.e + off + W, n);
     if constexpr (Masked) {
       fluxes(dq, eq, S::both(vp, S::valid(a.valid + off + W, n)), true, f.yd + i, f.ye + i, n);
@@ -207,13 +207,14 @@ void flux_row(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, i
               int64_t x1, int64_t base, const Flux<typename S::T>& f) {
   constexpr int64_t N = S::N;
   const int64_t W = s.W;
+  const bool down = r % s.H < s.H - 1;  // the row below is in the same image
   for (int64_t x = xs; x < x1; x += N) {
     const int64_t n = x1 - x < N ? x1 - x : N;
     const int64_t nx = W - 1 - x < n ? W - 1 - x : n;
     if (n == N && nx == N) {
-      flux_step<S, Masked, PerPixel, true, XTerms>(s, a, r, x, N, N, x - base, f);
+      flux_step<S, Masked, PerPixel, true, XTerms>(s, a, r, down, x, N, N, x - base, f);
     } else {
-      flux_step<S, Masked, PerPixel, false, XTerms>(s, a, r, x, n, nx, x - base, f);
+      flux_step<S, Masked, PerPixel, false, XTerms>(s, a, r, down, x, n, nx, x - base, f);
     }
   }
 }
