@@ -1,0 +1,330 @@
+"""Training configuration: YAML files over the paper's defaults, with ``--set key=value`` overrides.
+
+``load_config(path_or_name="tiny_synthetic", overrides=())`` reads a YAML file (a path, or the
+name of a file in ``edgestereo/configs/``: ``paper``, ``tiny_synthetic``), merges it over
+:data:`DEFAULTS` and applies the overrides in order, e.g.
+``["stage2.lr=0.01", "data.crop=[64,128]"]`` (values are parsed as YAML, so lists, ``null``,
+``true`` and numbers work; ``1e-4`` is read as a number too). Every key is checked: an unknown
+key or a value of the wrong type is an error naming the key.
+
+Sections (see ``configs/paper.yaml`` for every key with a comment):
+
+- ``seed``: seeds the model initialisation, the data order and the augmentation;
+- ``model``: ``preset`` ("full" or "tiny") and overrides of its keyword arguments
+  (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``; ``null`` = the preset's);
+- ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
+  ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
+  (not merged key by key: another dataset has other arguments); augmentation (``crop``,
+  ``scale_range``, ``color_shift`` in 0-255 units, ``contrast_range``); ``workers``;
+  ``constant_pairs`` (training pairs averaged for the constant-prediction baseline);
+- ``loss``: the weights of :class:`edgestereo.losses.DisparityLoss` and
+  :class:`edgestereo.losses.EdgeLoss`;
+- ``stage1``, ``stage2``, ``stage3``: ``iterations``, ``batch_size`` (the global batch, over
+  all processes), ``lr``, ``momentum``, ``weight_decay``, ``power`` (poly), ``max_seconds``
+  (a wall-clock cap; ``null`` = none), ``crop`` (``null`` = ``data.crop``); ``stage3`` also
+  ``edge_loss_weight``;
+- ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations);
+- ``val``: ``batch_size``, ``edge_thresholds`` (for ODS/OIS), ``gt_range``.
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+import os
+from pathlib import Path
+
+import yaml
+
+__all__ = ["DEFAULTS", "CONFIG_DIR", "ConfigError", "load_config", "apply_override", "model_config",
+           "config_names", "dump_config", "validate", "diff_configs"]
+
+CONFIG_DIR = Path(__file__).with_name("configs")
+
+
+class ConfigError(ValueError):
+    """A config file or override that cannot be used (the message names the key)."""
+
+
+def _stage(iterations, batch_size, lr, weight_decay, **extra):
+    return {"iterations": iterations, "batch_size": batch_size, "lr": lr, "momentum": 0.9,
+            "weight_decay": weight_decay, "power": 0.9, "max_seconds": None, "crop": None, **extra}
+
+
+# The paper's settings where the issue quotes them (momentum 0.9, poly power 0.9, the
+# augmentation, the crop 321 x 513, the loss weights, beta = 2, the RCF edge loss); the rest
+# (iterations, batch sizes, learning rates, weight decay) are OUR choices, marked so in
+# configs/paper.yaml: the paper's numbers were not at hand when this was written, so none of
+# them is claimed to be the paper's.
+DEFAULTS: dict = {
+    "seed": 0,
+    "model": {"preset": "full", "pyramid": None, "max_disp": None, "use_edge": None, "width": None,
+              "blocks": None},
+    "data": {
+        "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
+        "edge": {"name": "edge", "root": None, "list_file": "train_pair.lst"},
+        "val": {"name": "flyingthings3d", "root": None, "split": "test", "pass_name": "clean", "protocol": 2},
+        "crop": [321, 513],
+        "scale_range": [0.5, 2.0],
+        "color_shift": 20.0,
+        "contrast_range": [0.8, 1.2],
+        "workers": 2,
+        "constant_pairs": 64,
+    },
+    "loss": {
+        "weights_r": [0.6, 0.8, 1.0],
+        "weights_sm": [0.06, 0.08, 0.1],
+        "beta": 2.0,
+        "smoothness": "edge_aware",
+        "edge_eta": 0.5,
+        "edge_lambda": 1.1,
+        "edge_side_weight": 1.0,
+        "edge_fuse_weight": 1.0,
+    },
+    "stage1": _stage(40000, 8, 0.01, 0.0002),
+    "stage2": _stage(200000, 4, 0.01, 0.0001),
+    "stage3": _stage(100000, 4, 0.001, 0.0001, edge_loss_weight=1.0),
+    "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000},
+    "val": {"batch_size": 1, "edge_thresholds": 99, "gt_range": None},
+}
+
+# Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
+OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
+MODEL_PRESETS = ("full", "tiny")
+
+
+def config_names() -> list[str]:
+    """The names of the config files that ship with the package."""
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+
+
+def _resolve_path(path_or_name) -> Path:
+    p = Path(os.fspath(path_or_name))
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        if not p.is_file():
+            raise ConfigError(f"config: {p}: no such file")
+        return p
+    named = CONFIG_DIR / f"{p.name}.yaml"
+    if not named.is_file():
+        raise ConfigError(f"config: {path_or_name!r} is neither a file nor one of the shipped configs "
+                          f"{config_names()}")
+    return named
+
+
+def _parse_scalar(text: str):
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"cannot parse value {text!r} as YAML ({e})") from None
+    return _numberish(value)
+
+
+def _numberish(value):
+    """YAML 1.1 reads ``1e-4`` (no dot) as a string: accept it as the number it is."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def _known(path: str, keys) -> str:
+    close = difflib.get_close_matches(path.rsplit(".", 1)[-1], list(keys), n=3)
+    return f" (did you mean {', '.join(close)}?)" if close else f" (known: {', '.join(sorted(keys))})"
+
+
+def _merge(base: dict, update: dict, prefix: str = "") -> None:
+    if not isinstance(update, dict):
+        raise ConfigError(f"{prefix or 'config'}: expected a mapping, got {type(update).__name__}")
+    for key, value in update.items():
+        path = f"{prefix}{key}"
+        if key not in base:
+            raise ConfigError(f"config: unknown key {path!r}{_known(path, base)}")
+        if path in OPEN_SECTIONS:
+            if not isinstance(value, dict) or "name" not in value:
+                raise ConfigError(f"{path}: expected a mapping with a 'name' (the dataset), got {value!r}")
+            base[key] = dict(value)
+        elif isinstance(base[key], dict):
+            _merge(base[key], value, path + ".")
+        else:
+            base[key] = _numberish(value)
+
+
+def apply_override(config: dict, override: str) -> None:
+    """Applies one ``dotted.key=value`` override to ``config`` in place."""
+    if "=" not in override:
+        raise ConfigError(f"--set {override!r}: expected KEY=VALUE, e.g. stage2.lr=0.01")
+    path, text = override.split("=", 1)
+    path = path.strip()
+    keys = path.split(".")
+    node = config
+    for i, key in enumerate(keys[:-1]):
+        sub = ".".join(keys[: i + 1])
+        if not isinstance(node, dict) or key not in node:
+            raise ConfigError(f"--set {path}: unknown key {sub!r}{_known(sub, node if isinstance(node, dict) else {})}")
+        node = node[key]
+    last = keys[-1]
+    parent = ".".join(keys[:-1])
+    if not isinstance(node, dict):
+        raise ConfigError(f"--set {path}: {parent!r} is not a section")
+    value = _parse_scalar(text)
+    if path in OPEN_SECTIONS:
+        if not isinstance(value, dict) or "name" not in value:
+            raise ConfigError(f"--set {path}: expected a mapping with a 'name', e.g. {{name: synthetic, length: 8}}")
+        node[last] = value
+    elif parent in OPEN_SECTIONS:
+        node[last] = value  # any keyword argument of the dataset
+    elif last not in node:
+        raise ConfigError(f"--set {path}: unknown key{_known(path, node)}")
+    elif isinstance(node[last], dict):
+        if not isinstance(value, dict):
+            raise ConfigError(f"--set {path}: is a section; set one of its keys {sorted(node[last])}")
+        _merge(node[last], value, path + ".")
+    else:
+        node[last] = value
+
+
+def _check_type(path: str, value, default):
+    """``value`` made to the type of ``default`` (int -> float allowed); None when default is None."""
+    if default is None or value is None:
+        return value
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{path}: expected true or false, got {value!r}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: expected a number, got {value!r}")
+        return float(value)
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: expected an integer, got {value!r}")
+        return value
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: expected a string, got {value!r}")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)) or len(value) != len(default):
+            raise ConfigError(f"{path}: expected a list of {len(default)} values, got {value!r}")
+        return [_check_type(f"{path}[{i}]", v, d) for i, (v, d) in enumerate(zip(value, default))]
+    return value
+
+
+def _walk(config: dict, defaults: dict, prefix: str = "") -> None:
+    for key, default in defaults.items():
+        path = f"{prefix}{key}"
+        if path in OPEN_SECTIONS:
+            continue
+        if isinstance(default, dict):
+            _walk(config[key], default, path + ".")
+        else:
+            config[key] = _check_type(path, config[key], default)
+
+
+def _positive(path, value, allow_zero=False, kind=(int,)):
+    ok = not isinstance(value, bool) and isinstance(value, kind) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        raise ConfigError(f"{path}: expected a number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
+
+
+def validate(config: dict) -> dict:
+    """Checks types and ranges in place (ints made floats where a float is expected); returns ``config``."""
+    _walk(config, DEFAULTS)
+    if config["model"]["preset"] not in MODEL_PRESETS:
+        raise ConfigError(f"model.preset: expected one of {MODEL_PRESETS}, got {config['model']['preset']!r}")
+    if not isinstance(config["seed"], int) or isinstance(config["seed"], bool) or config["seed"] < 0:
+        raise ConfigError(f"seed: expected an int >= 0, got {config['seed']!r}")
+    data = config["data"]
+    for name in ("stereo", "edge", "val"):
+        spec = data[name]
+        if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
+            raise ConfigError(f"data.{name}: expected a mapping with a dataset 'name', got {spec!r}")
+    for key in ("crop",):
+        c = data[key]
+        if c is not None and (len(c) != 2 or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
+            raise ConfigError(f"data.crop: expected [height, width] positive ints or null, got {c!r}")
+    _positive("data.workers", data["workers"], allow_zero=True)
+    _positive("data.constant_pairs", data["constant_pairs"])
+    for k in (1, 2, 3):
+        s = config[f"stage{k}"]
+        p = f"stage{k}"
+        _positive(f"{p}.iterations", s["iterations"], allow_zero=True)
+        _positive(f"{p}.batch_size", s["batch_size"])
+        for key in ("lr", "momentum", "weight_decay", "power"):
+            _positive(f"{p}.{key}", s[key], allow_zero=key != "lr", kind=(int, float))
+        if s["max_seconds"] is not None:
+            _positive(f"{p}.max_seconds", s["max_seconds"], kind=(int, float))
+        c = s["crop"]
+        if c is not None and (not isinstance(c, (list, tuple)) or len(c) != 2
+                              or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
+            raise ConfigError(f"{p}.crop: expected [height, width] positive ints or null, got {c!r}")
+    _positive("stage3.edge_loss_weight", config["stage3"]["edge_loss_weight"], allow_zero=True, kind=(int, float))
+    t = config["train"]
+    for key in ("micro_batches", "log_every", "checkpoint_every"):
+        _positive(f"train.{key}", t[key])
+    _positive("val.batch_size", config["val"]["batch_size"])
+    _positive("val.edge_thresholds", config["val"]["edge_thresholds"])
+    r = config["val"]["gt_range"]
+    if r is not None and (not isinstance(r, (list, tuple)) or len(r) != 2 or not r[0] < r[1]):
+        raise ConfigError(f"val.gt_range: expected [lo, hi] with lo < hi, or null, got {r!r}")
+    return config
+
+
+def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
+    """The defaults, merged with the YAML file ``path_or_name`` (a path or a shipped config name,
+    or ``None`` for the defaults alone), then ``overrides`` (``"key=value"`` strings), validated."""
+    config = copy.deepcopy(DEFAULTS)
+    if path_or_name is not None:
+        path = _resolve_path(path_or_name)
+        try:
+            with open(path) as f:
+                data = yaml.safe_load(f)
+        except yaml.YAMLError as e:
+            raise ConfigError(f"{path}: not valid YAML ({e})") from None
+        if data is not None:
+            try:
+                _merge(config, data)
+            except ConfigError as e:
+                raise ConfigError(f"{path}: {e}") from None
+    if isinstance(overrides, str):
+        overrides = [overrides]
+    for o in overrides:
+        apply_override(config, o)
+    return validate(config)
+
+
+def model_config(config: dict) -> dict:
+    """The :class:`~edgestereo.model.EdgeStereo` keyword arguments (without ``ops``) of ``config``."""
+    from .model import EdgeStereo, tiny_config  # the model is imported only when needed
+
+    m = config["model"]
+    if m["preset"] == "tiny":
+        kwargs = tiny_config()
+    else:
+        import inspect
+
+        sig = inspect.signature(EdgeStereo.__init__)
+        kwargs = {k: sig.parameters[k].default for k in ("pyramid", "max_disp", "use_edge", "width", "blocks")}
+    for key in ("pyramid", "max_disp", "use_edge", "width", "blocks"):
+        if m[key] is not None:
+            kwargs[key] = m[key]
+    kwargs["blocks"] = [int(b) for b in kwargs["blocks"]]
+    return kwargs
+
+
+def diff_configs(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two configs."""
+    out = []
+    for key in sorted(set(a) | set(b)):
+        path = f"{prefix}{key}"
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            out += diff_configs(x, y, path + ".")
+        elif x != y:
+            out.append(path)
+    return out
+
+
+def dump_config(config: dict) -> str:
+    return yaml.safe_dump(config, sort_keys=False, default_flow_style=None)

@@ -1,0 +1,357 @@
+"""Training: config files and overrides, the poly schedule, the data stream, stage freezing, the
+three-stage loop end to end, exact resume, checkpoint refusals, signals, and DDP equivalence.
+
+Every run here is tiny (32 x 64 scenes, a handful of iterations) so the file stays quick; the
+acceptance run (tiny_synthetic, minutes) is the README's command, not a test.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from edgestereo.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from edgestereo.config import DEFAULTS, ConfigError, load_config, model_config, validate
+from edgestereo.model import EdgeStereo
+from edgestereo.schedule import PolySchedule, poly_lr
+from edgestereo.train import (CHECKPOINT_NAME, LOG_NAME, PLOT_NAME, StageBatches, TrainingInterrupted,
+                              _Stepper, main, set_stage_mode, stage_parts, train)
+from edgestereo import distributed as D
+
+from conftest import num_threads
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _scenes(length, seed):
+    return (f"{{name: synthetic, length: {length}, height: 32, width: 64, seed: {seed}, "
+            f"disparity_range: [1.0, 12.0], num_objects: [1, 2]}}")
+
+
+def small_config(*overrides) -> dict:
+    """Three short stages on 32 x 64 scenes with the real augmentation (crop, scale, colour)."""
+    return load_config("tiny_synthetic", [
+        f"data.stereo={_scenes(12, 1)}", f"data.edge={_scenes(12, 1)}", f"data.val={_scenes(2, 2)}",
+        "data.crop=[24,48]", "data.scale_range=[0.8,1.2]", "data.constant_pairs=4", "model.max_disp=8",
+        "stage1.iterations=3", "stage1.batch_size=2", "stage2.iterations=4", "stage2.batch_size=2",
+        "stage3.iterations=3", "stage3.batch_size=2", "train.log_every=1", "train.checkpoint_every=2",
+        "val.batch_size=2", "val.edge_thresholds=5", *overrides])
+
+
+def assert_same_weights(a: dict, b: dict, exact=True, **tol):
+    assert a.keys() == b.keys()
+    for k in a:
+        if exact:
+            assert torch.equal(a[k], b[k]), f"{k} differs (max |diff| {(a[k].double() - b[k].double()).abs().max()})"
+        else:
+            torch.testing.assert_close(a[k], b[k], msg=lambda m, k=k: f"{k}: {m}", **tol)
+
+
+def csv_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# ----------------------------------------------------------------------------- config
+
+def test_paper_yaml_is_the_defaults():
+    assert load_config("paper") == validate(copy.deepcopy(DEFAULTS))
+    cfg = load_config(None)
+    assert cfg["stage2"]["momentum"] == 0.9 and cfg["stage2"]["power"] == 0.9
+    assert cfg["data"]["crop"] == [321, 513] and cfg["data"]["scale_range"] == [0.5, 2.0]
+    assert cfg["loss"]["weights_r"] == [0.6, 0.8, 1.0] and cfg["loss"]["weights_sm"] == [0.06, 0.08, 0.1]
+    assert model_config(cfg) == dict(pyramid="RP_4", max_disp=96, use_edge=True, width=1.0, blocks=[3, 4, 6, 3])
+
+
+def test_overrides_parse_yaml_and_check_keys():
+    cfg = load_config("tiny_synthetic", ["stage2.lr=0.02", "data.crop=[48,96]", "stage1.weight_decay=1e-4",
+                                         "stage3.max_seconds=30", "data.val.length=3"])
+    assert cfg["stage2"]["lr"] == 0.02 and cfg["data"]["crop"] == [48, 96]
+    assert cfg["stage1"]["weight_decay"] == 1e-4  # YAML 1.1 reads 1e-4 as a string; we do not
+    assert cfg["stage3"]["max_seconds"] == 30
+    assert cfg["data"]["val"]["length"] == 3
+    assert model_config(cfg)["max_disp"] == 24 and model_config(cfg)["width"] == 0.125
+    for bad, words in [("stage2.lrr=0.1", "did you mean lr"), ("stage2.lr=fast", "expected a number"),
+                       ("data.crop=[64]", "list of 2"), ("nope.x=1", "unknown key 'nope'"),
+                       ("stage2.lr", "KEY=VALUE"), ("stage2.iterations=-1", ">= 0"),
+                       ("model.preset=huge", "model.preset"), ("data.stereo=3", "'name'")]:
+        with pytest.raises(ConfigError, match=words):
+            load_config("tiny_synthetic", [bad])
+    with pytest.raises(ConfigError, match="neither a file nor"):
+        load_config("no_such_config")
+
+
+def test_config_file_errors_name_the_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("stage2:\n  learning_rate: 0.1\n")
+    with pytest.raises(ConfigError, match=r"bad\.yaml.*stage2\.learning_rate"):
+        load_config(bad)
+
+
+# ----------------------------------------------------------------------------- schedule, data order
+
+def test_poly_schedule():
+    assert poly_lr(0.01, 0, 10) == 0.01
+    assert poly_lr(0.01, 5, 10, 0.9) == pytest.approx(0.01 * 0.5 ** 0.9, rel=1e-12)
+    assert poly_lr(0.01, 10, 10) == 0.0
+    with pytest.raises(ValueError, match="iteration"):
+        poly_lr(0.01, 11, 10)
+    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
+    s = PolySchedule(opt, 0.1, 4, 1.0)
+    seen = []
+    for _ in range(4):
+        seen.append(s.apply())
+        s.step()
+    assert seen == pytest.approx([0.1, 0.075, 0.05, 0.025]) and opt.param_groups[0]["lr"] == pytest.approx(0.025)
+
+
+def test_stage_batches_are_a_function_of_the_step():
+    n, b = 10, 4
+    full = list(StageBatches(n, b, seed=3, stage=2, start=0, stop=7))
+    assert full[3:] == list(StageBatches(n, b, seed=3, stage=2, start=3, stop=7))  # resuming at step 3
+    assert len(full) == 7 and all(len(x) == b for x in full)
+    per_epoch = n // b  # 2 full batches, the last 2 samples of each epoch dropped
+    for e in range(3):
+        batches = full[e * per_epoch:(e + 1) * per_epoch]
+        idx = [i for batch in batches for ep, i in batch]
+        assert all(ep == e for batch in batches for ep, _ in batch)
+        assert len(set(idx)) == len(idx) == per_epoch * b
+    assert full[0] != full[per_epoch]  # another epoch, another order
+    assert full != list(StageBatches(n, b, seed=3, stage=3, start=0, stop=7))  # each stage its own stream
+    ranks = [list(StageBatches(n, b, 3, 2, 0, 7, rank=r, world_size=2)) for r in range(2)]
+    for step in range(7):
+        assert ranks[0][step] + ranks[1][step] == full[step]
+    with pytest.raises(ConfigError, match="not divisible"):
+        StageBatches(n, 3, 0, 1, 0, 1, rank=0, world_size=2)
+    with pytest.raises(ConfigError, match="larger than the training set"):
+        StageBatches(3, 4, 0, 1, 0, 1)
+
+
+# ----------------------------------------------------------------------------- freezing
+
+@pytest.mark.parametrize("stage", [1, 2, 3])
+def test_stage_freezes_the_right_parts(stage):
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(max_disp=8, ops="reference")
+    params = set_stage_mode(model, stage)
+    trained, frozen = stage_parts(model, stage)
+    names = {1: {"stem", "edge"}, 2: {"matching", "encoder", "decoder", "rp2", "rp1"},
+             3: {"edge", "matching", "encoder", "decoder", "rp2", "rp1"}}[stage]
+    by_name = dict(model.named_children())
+    assert {n for n, m in by_name.items() if any(m is t for t in trained)} == names
+    assert len(params) == sum(1 for m in trained for _ in m.parameters())
+    for m in frozen:
+        assert all(not p.requires_grad for p in m.parameters()) and not any(x.training for x in m.modules())
+    before = copy.deepcopy(model.state_dict())
+    cfg = small_config()
+    stepper = _Stepper(model, stage, cfg, model.backend, D.DistInfo(), params, edge_loss_on=stage == 3)
+    g = torch.Generator().manual_seed(1)
+    batch = {"left": torch.rand(2, 3, 24, 48, generator=g), "right": torch.rand(2, 3, 24, 48, generator=g),
+             "disparity": torch.rand(2, 1, 24, 48, generator=g) * 8, "valid": torch.ones(2, 1, 24, 48, dtype=torch.bool),
+             "edge": (torch.rand(2, 1, 24, 48, generator=g) > 0.9).float()}
+    if stage == 1:
+        batch = {"image": batch["left"], "edge": batch["edge"]}
+    terms = stepper.step(batch)
+    assert np.isfinite(terms["loss"])
+    after = model.state_dict()
+    frozen_keys = {f"{n}." for n, m in by_name.items() if any(m is f for f in frozen)}
+    for k in before:
+        same = torch.equal(before[k], after[k])
+        if any(k.startswith(p) for p in frozen_keys):
+            assert same, f"frozen {k} changed in stage {stage}"  # weights and BatchNorm statistics
+    changed = {k.split(".")[0] for k in before if not torch.equal(before[k], after[k])}
+    assert changed == names
+
+
+# ----------------------------------------------------------------------------- end to end, resume
+
+def test_three_stages_end_to_end_and_exact_resume(tmp_path):
+    cfg = small_config()
+    straight = train(cfg, tmp_path / "a", progress=False)
+    for k in (1, 2, 3):
+        r = straight["stages"][k]
+        assert r["iterations"] == cfg[f"stage{k}"]["iterations"] and not r["stopped_early"]
+        assert np.isfinite(r["val_epe"]) and 0 <= r["val_d3"] <= 100 and r["const_epe"] > 0
+        assert 0 <= r["edge_ods"] <= 1
+    assert straight["stages"][3]["edge_loss_in_stage3"] is True  # synthetic pairs have edge ground truth
+    assert straight["config"] == model_config(cfg)
+    state = load_checkpoint(straight["checkpoint"], expected_config=model_config(cfg))
+    assert state["stage"] == 3 and state["stage_done"] and state["iteration"] == 3
+    for key in ("optimizer", "schedule", "rng", "data_state", "train_config"):
+        assert key in state
+    png = Path(straight["plot"]).read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    rows = csv_rows(straight["log_csv"])
+    assert [(r["kind"], r["stage"], r["iteration"]) for r in rows] == (
+        [("train", "1", str(i)) for i in (1, 2, 3)] + [("val", "1", "3")]
+        + [("train", "2", str(i)) for i in (1, 2, 3, 4)] + [("val", "2", "4")]
+        + [("train", "3", str(i)) for i in (1, 2, 3)] + [("val", "3", "3")])
+    assert json.loads(Path(straight["summary"]).read_text())["stages"]["2"]["val_epe"] == straight["stages"][2]["val_epe"]
+
+    # Interrupted mid-stage 2 (momentum buffers live), then resumed: bitwise the same weights,
+    # since the data stream is a function of (seed, stage, iteration) and the kernels are deterministic.
+    with pytest.raises(TrainingInterrupted, match="stage 2 stopped after iteration 2") as info:
+        train(cfg, tmp_path / "b", progress=False, stop_after=(2, 2))
+    partial = load_checkpoint(info.value.checkpoint)
+    assert (partial["stage"], partial["iteration"], partial["stage_done"]) == (2, 2, False)
+    assert partial["optimizer"]["state"]  # momentum buffers saved
+    resumed = train(None, tmp_path / "b", progress=False, resume=True)
+    assert_same_weights(straight["model"].state_dict(), resumed["model"].state_dict())
+    assert resumed["stages"][3]["val_epe"] == straight["stages"][3]["val_epe"]
+    assert [(r["kind"], r["stage"], r["iteration"]) for r in csv_rows(resumed["log_csv"])] == \
+        [(r["kind"], r["stage"], r["iteration"]) for r in rows]
+
+
+def test_checkpoint_refusals(tmp_path, capsys):
+    cfg = small_config("stage1.iterations=1", "stage2.iterations=1", "stage3.iterations=0")
+    out = tmp_path / "run"
+    res = train(cfg, out, progress=False)
+    ckpt = Path(res["checkpoint"])
+    good = ckpt.read_bytes()
+    with pytest.raises(CheckpointError, match="--resume"):  # never replaced without being asked
+        train(cfg, out, progress=False)
+    changed = copy.deepcopy(cfg)
+    changed["stage2"]["lr"] = 0.5
+    with pytest.raises(ConfigError, match="stage2.lr"):
+        train(changed, out, resume=True, progress=False)
+    other = small_config("model.max_disp=4", "stage1.iterations=1", "stage2.iterations=1", "stage3.iterations=0")
+    with pytest.raises(CheckpointError, match="max_disp"):
+        train(other, out, resume=True, progress=False)
+    assert ckpt.read_bytes() == good
+    ckpt.write_bytes(good[: len(good) // 2])  # truncated
+    truncated = ckpt.read_bytes()
+    for kwargs in (dict(resume=True), dict(overwrite=True), {}):
+        with pytest.raises(CheckpointError, match="checkpoint"):
+            train(cfg, out, progress=False, **kwargs)
+        assert ckpt.read_bytes() == truncated  # never overwritten
+    assert main(["--resume", "-o", str(out), "--no-progress"]) == 2
+    assert "not a readable checkpoint" in capsys.readouterr().err
+    ckpt.write_bytes(b"\x89PNG\r\n\x1a\n not a checkpoint")  # foreign
+    assert main(["-o", str(out), "--no-progress", "--overwrite"]) == 2
+    assert "not overwriting" in capsys.readouterr().err and ckpt.read_bytes().startswith(b"\x89PNG")
+    save_checkpoint(tmp_path / "weights.pt", {"config": model_config(cfg), "model": res["model"].state_dict()})
+    os.replace(tmp_path / "weights.pt", ckpt)
+    with pytest.raises(CheckpointError, match="no training state"):  # model-only file: nothing to resume
+        train(cfg, out, resume=True, progress=False)
+
+
+def test_sigterm_saves_and_resume_continues(tmp_path):
+    """In-process SIGTERM (the handler path); the subprocess test below covers SIGINT and exit codes."""
+    cfg = small_config("stage1.iterations=500", "train.checkpoint_every=1000")
+    out = tmp_path / "run"
+    log = out / LOG_NAME
+
+    def send_when_running():
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            if log.is_file() and len(csv_rows(log)) >= 2:
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+            time.sleep(0.05)
+
+    sender = threading.Thread(target=send_when_running, daemon=True)
+    previous = signal.getsignal(signal.SIGTERM)
+    sender.start()
+    with pytest.raises(TrainingInterrupted, match="SIGTERM") as info:
+        train(cfg, out, progress=False)
+    sender.join()
+    assert signal.getsignal(signal.SIGTERM) == previous  # handlers restored
+    e = info.value
+    assert e.signum == signal.SIGTERM and e.stage == 1 and 2 <= e.iteration < 500
+    state = load_checkpoint(out / CHECKPOINT_NAME)
+    assert (state["stage"], state["iteration"], state["stage_done"]) == (1, e.iteration, False)
+    assert [int(r["iteration"]) for r in csv_rows(log)] == list(range(1, e.iteration + 1))
+    with open(log, "a") as f:  # a row logged after the checkpoint (as after a crash): dropped on resume
+        f.write(f"train,1,{e.iteration + 1},{e.iteration + 1},0.1,99,,,,,,,,,,,,,,,\n")
+    with pytest.raises(TrainingInterrupted) as again:
+        train(None, out, progress=False, resume=True, stop_after=(1, e.iteration + 2))
+    assert again.value.iteration == e.iteration + 2 and again.value.signum is None
+    rows = csv_rows(log)
+    assert [int(r["iteration"]) for r in rows] == list(range(1, e.iteration + 3))
+    assert all(float(r["loss"]) != 99 for r in rows)
+
+
+def test_sigint_subprocess_exits_cleanly(tmp_path):
+    out = tmp_path / "run"
+    sets = ["data.stereo=" + _scenes(12, 1), "data.edge=" + _scenes(12, 1), "data.val=" + _scenes(2, 2),
+            "data.crop=[24,48]", "model.max_disp=8", "data.constant_pairs=4", "stage1.iterations=100000",
+            "stage1.batch_size=2", "train.log_every=1", "val.edge_thresholds=5"]
+    cmd = [sys.executable, "-m", "edgestereo.train", "--config", "tiny_synthetic", "-o", str(out), "--no-progress"]
+    for s in sets:
+        cmd += ["--set", s]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO)}
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 90
+        while time.time() < deadline and proc.poll() is None:
+            if (out / LOG_NAME).is_file() and len(csv_rows(out / LOG_NAME)) >= 1:
+                break
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGINT, stderr
+    assert "SIGINT received" in stderr and "continue with --resume" in stderr and "Traceback" not in stderr
+    state = load_checkpoint(out / CHECKPOINT_NAME)
+    assert state["stage"] == 1 and not state["stage_done"] and state["iteration"] >= 1
+
+
+# ----------------------------------------------------------------------------- data parallel
+
+_WORKER = """
+import json, os, sys, torch
+from edgestereo.train import train
+cfg, out = json.load(open(sys.argv[1])), sys.argv[2]
+res = train(cfg, out, progress=False, ops="native")
+torch.save(res["model"].state_dict(), os.path.join(out, f"rank{os.environ['RANK']}.pt"))
+"""
+
+
+@pytest.mark.slow
+def test_ddp_two_processes_equal_single_process_micro_batches(tmp_path):
+    """2 processes x 2 pairs (DDP, gloo) == 1 process, global batch 4 in 2 micro-batches.
+
+    Each DDP rank normalises its own 2 pairs with its own BatchNorm batch statistics, so the
+    single-process reference processes the same two halves as separate micro-batches, with
+    gradient accumulation (loss / 2 each, as DDP averages) and the running statistics averaged
+    over the halves (as train() averages them over ranks). Both use one thread per process.
+    """
+    cfg = small_config("stage1.iterations=2", "stage1.batch_size=4", "stage2.iterations=3",
+                       "stage2.batch_size=4", "stage3.iterations=2", "stage3.batch_size=4")
+    (tmp_path / "cfg.json").write_text(json.dumps(cfg))
+    (tmp_path / "worker.py").write_text(_WORKER)
+    ddp_out = tmp_path / "ddp"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO)}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
+           str(tmp_path / "worker.py"), str(tmp_path / "cfg.json"), str(ddp_out)]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    rank0 = torch.load(ddp_out / "rank0.pt", weights_only=True)
+    rank1 = torch.load(ddp_out / "rank1.pt", weights_only=True)
+    assert_same_weights(rank0, rank1)  # identical on both ranks, bitwise
+    assert load_checkpoint(ddp_out / CHECKPOINT_NAME)["world_size"] == 2
+
+    single_cfg = copy.deepcopy(cfg)
+    single_cfg["train"]["micro_batches"] = 2
+    with num_threads(1):
+        single = train(single_cfg, tmp_path / "single", progress=False, ops="native")
+    ref = single["model"].state_dict()
+    assert_same_weights(rank0, ref, exact=False, rtol=1e-5, atol=1e-6)
+    torch.manual_seed(cfg["seed"])  # train() initialises the model from this seed
+    init = EdgeStereo(**model_config(cfg), ops="reference").state_dict()
+    for part in ("stem.", "edge.", "matching.", "rp1."):  # every stage moved its weights
+        assert any(not torch.equal(init[k], ref[k]) for k in ref if k.startswith(part)), part
