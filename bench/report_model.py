@@ -30,6 +30,7 @@ from edgestereo.model.backend import RANGE_PREFIX, OpsBackend
 
 from _timing import median_ms
 
+MODEL_OPS = ("correlation1d", "disparity_warp", "edge_aware_smoothness")  # the step uses all three
 BACKWARD_EVENT = "autograd::engine::evaluate_function: "
 LAMBDA_R = {4: 0.6, 2: 0.8, 1: 1.0}  # the paper's RP_4 weights, coarse to fine
 LAMBDA_SM = {4: 0.06, 2: 0.08, 1: 0.1}
@@ -98,7 +99,7 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
     rows = []
     # Reference first: native rows get the speedup. Without the native ops (not built yet,
     # or a missing op) the section still reports the reference.
-    impls = ("reference", "native") if native_available()[0] else ("reference",)
+    impls = ("reference", "native") if native_available(MODEL_OPS)[0] else ("reference",)
 
     # -- training step, tiny preset ---------------------------------------------------
     h, w = (128, 256) if quick else (256, 512)

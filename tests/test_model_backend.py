@@ -9,8 +9,11 @@ import torch
 
 from edgestereo.model import EdgeStereo, OpsBackend, native_available
 
-_OK, _WHY = native_available()
-pytestmark = pytest.mark.skipif(not _OK, reason=f"native edgestereo_ops not importable: {_WHY}")
+
+def _needs(*ops):
+    ok, why = native_available(ops)
+    return pytest.mark.skipif(not ok, reason=f"native edgestereo_ops not importable: {why}")
+
 
 # Relative to the largest magnitude of each compared tensor. float64: rounding differences
 # between two summation orders, ~1e-16, grown through ~60 layers and BatchNorm; float32:
@@ -48,6 +51,7 @@ def _run(model, left, right, weights):
     return tensors, grads
 
 
+@_needs("correlation1d", "disparity_warp")
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 @pytest.mark.parametrize("pyramid", ["RP_4", "RP_8"])
 def test_native_and_reference_backends_agree(dtype, pyramid):
@@ -81,6 +85,7 @@ def _output_shapes(model, b, h, w):
     return shapes
 
 
+@_needs("edge_aware_smoothness")
 @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
 def test_smoothness_through_both_backends(dtype):
     torch.manual_seed(1)

@@ -85,11 +85,12 @@ def get_backend(ops: "str | OpsBackend") -> OpsBackend:
     return ops if isinstance(ops, OpsBackend) else OpsBackend(ops)
 
 
-def native_available() -> tuple[bool, str]:
-    """(True, "") when the native ops import, else (False, the reason)."""
+def native_available(ops=OPS) -> tuple[bool, str]:
+    """(True, "") when the native versions of ``ops`` (default: all three) import, else
+    (False, the reason). The model itself needs correlation1d and disparity_warp."""
     try:
         backend = OpsBackend("native")
-        for op in OPS:
+        for op in ops:
             backend.function(op)
     except ImportError as e:
         return False, str(e)
