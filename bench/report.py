@@ -33,6 +33,8 @@ COLUMNS = [
     ("gbps", "GB/s", "{:.1f}"),
     ("pct", "% of limit", "{:.0f}%"),
     ("vs_ref", "speedup vs reference", "{:.1f}x"),
+    ("vs_grid_sample", "speedup vs grid_sample", "{:.1f}x"),
+    ("ops_share", "% of time in our ops", "{:.1f}%"),
     ("threads", "threads", "{}"),
 ]
 
