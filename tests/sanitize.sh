@@ -38,7 +38,7 @@ libstdcxx=$(g++ -print-file-name=libstdc++.so.6)
 [ -f "$libasan" ] || { echo "sanitize: libasan.so not found (g++ -print-file-name)"; exit 1; }
 
 ext=$(ls "$src"/edgestereo_ops/_C*.so)
-ldd "$ext" | grep -q libasan || { echo "sanitize: $ext is not linked with libasan"; exit 1; }
+ldd "$ext" | grep libasan >/dev/null || { echo "sanitize: $ext is not linked with libasan"; exit 1; }
 
 # libstdc++ too: ASan's __cxa_throw interceptor must find it at start-up (a C++
 # exception, e.g. a TORCH_CHECK error, otherwise aborts in the interceptor).
