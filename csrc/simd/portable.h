@@ -1,0 +1,62 @@
+// Portable vector helpers: GCC/Clang vector extensions over 16 bytes (SSE2 on
+// x86-64, NEON elsewhere), no intrinsics. Internal linkage, as in avx512.h.
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+
+namespace edgestereo {
+namespace simd {
+namespace portable {
+namespace {
+
+struct Tiles {
+  static constexpr int fwd_tx = 3;
+  static constexpr int fwd_td = 4;
+  static constexpr int bwd_tx = 6;
+  static constexpr int bwd_tc = 2;
+  static constexpr int64_t cache_budget = 512 * 1024;
+};
+
+template <class T>
+struct Vec {
+  typedef T R __attribute__((vector_size(16)));
+  static constexpr int N = 16 / sizeof(T);
+  static R zero() { return R{}; }
+  static R set1(T v) { return R{} + v; }
+  static R load(const T* p) { return loadu(p); }
+  static R loadu(const T* p) {
+    R v;
+    std::memcpy(&v, p, sizeof(R));
+    return v;
+  }
+  static void store(T* p, R v) { storeu(p, v); }
+  static void storeu(T* p, R v) { std::memcpy(p, &v, sizeof(R)); }
+  static R fmadd(R a, R b, R c) { return a * b + c; }
+  static R add(R a, R b) { return a + b; }
+  static R mul(R a, R b) { return a * b; }
+  static R load_part(const T* base, int64_t first, int lo, int hi) {
+    R v{};
+    for (int l = lo; l < hi; ++l) v[l] = base[first + l];
+    return v;
+  }
+  static void store_part(T* base, int64_t first, R v, int lo, int hi) {
+    for (int l = lo; l < hi; ++l) base[first + l] = v[l];
+  }
+  static R keep(R v, int lo, int hi) {
+    for (int l = 0; l < N; ++l)
+      if (l < lo || l >= hi) v[l] = T(0);
+    return v;
+  }
+  static void transpose(R* r) {
+    R t[N];
+    for (int i = 0; i < N; ++i)
+      for (int j = 0; j < N; ++j) t[j][i] = r[i][j];
+    for (int i = 0; i < N; ++i) r[i] = t[i];
+  }
+};
+
+}  // namespace
+}  // namespace portable
+}  // namespace simd
+}  // namespace edgestereo
