@@ -34,6 +34,11 @@ namespace correlation1d {
 namespace ES_ISA_NS {
 namespace {
 
+// Section timing hook for the standalone profiling harness; a no-op here.
+#ifndef ES_PROF
+#define ES_PROF(slot, ...) __VA_ARGS__
+#endif
+
 namespace simd_isa = ::edgestereo::simd::ES_SIMD_NS;
 using Tiles = simd_isa::Tiles;
 
@@ -98,7 +103,10 @@ Plan forward_plan(const Shape& s) {
   const int64_t vbytes = V::N * int64_t(sizeof(T));
   const int64_t Dp = round_up(s.D, Tiles::fwd_td), CP = col_pitch(block_kc(s.C / s.G));
   const int64_t budget = Tiles::cache_budget / vbytes;
-  const int64_t xn_max = (budget - Dp * CP) / (Dp + 2 * CP);
+  int64_t xn_max = (budget - Dp * CP) / (Dp + 2 * CP);
+#ifdef ES_FWD_XN
+  xn_max = ES_FWD_XN;
+#endif
   return make_plan(s, V::N, xn_max, 1);
 }
 
@@ -109,7 +117,10 @@ Plan backward_plan(const Shape& s, int64_t nwhich) {
   const int64_t vbytes = V::N * int64_t(sizeof(T));
   const int64_t KC = block_kc(s.C / s.G), CP = col_pitch(KC);
   const int64_t budget = Tiles::cache_budget / vbytes;
-  const int64_t xn_max = (budget - s.D * CP) / (s.D + 1 + CP + KC);
+  int64_t xn_max = (budget - s.D * CP) / (s.D + 1 + CP + KC);
+#ifdef ES_BWD_XN
+  xn_max = ES_BWD_XN;
+#endif
   return make_plan(s, V::N, xn_max, nwhich);
 }
 
@@ -143,10 +154,12 @@ int64_t row_pointers(const Shape& s, int64_t N, int64_t rb, P* base, int64_t cx,
 
 // Packs nq columns: vector q (at dst + q * pitch) holds, in lane l, row l at
 // position pos0 + S * q (+ off), or 0 where that position is outside [lo, hi) or
-// the row does not exist. Reads nothing outside [lo, hi) of any row.
+// the row does not exist. Reads nothing outside [lo, hi) of any row. pf != 0:
+// prefetch the same positions at off + pf (the plane packed next), which hides
+// the memory latency of these short strided row segments.
 template <class T>
 void pack(const T* const* rows, int64_t nr, int64_t off, int64_t pos0, int64_t S, int64_t lo,
-          int64_t hi, int64_t nq, T* dst, int64_t pitch) {
+          int64_t hi, int64_t nq, T* dst, int64_t pitch, int64_t pf = 0) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
@@ -163,6 +176,8 @@ void pack(const T* const* rows, int64_t nr, int64_t off, int64_t pos0, int64_t S
       }
       if (a == 0 && b == N && nr == N) {
         for (int l = 0; l < N; ++l) v[l] = V::loadu(rows[l] + off + p);
+        if (pf != 0)
+          for (int l = 0; l < N; ++l) __builtin_prefetch(rows[l] + off + pf + p, 0, 2);
       } else {
         for (int l = 0; l < N; ++l)
           v[l] = l < nr ? V::load_part(rows[l] + off, p, a, b) : V::zero();
@@ -204,10 +219,13 @@ void unpack(const T* src, int64_t nq, T scale, T* const* rows, int64_t nr, int64
       for (int64_t l = 0; l < nr; ++l) {
         R o = V::mul(v[l], sv);
         if (a != 0 || b != N) o = V::keep(o, a, b);
-        if (n == N)
-          V::storeu(rows[l] + off + p, o);
-        else
+        T* dst = rows[l] + off + p;
+        if (n < N)
           V::store_part(rows[l] + off, p, o, 0, n);
+        else if ((reinterpret_cast<uintptr_t>(dst) & (sizeof(R) - 1)) == 0)
+          V::stream(dst, o);  // results are written once: skip the read-for-ownership
+        else
+          V::storeu(dst, o);
       }
     } else {
       alignas(64) T t[N];
@@ -265,23 +283,34 @@ void fwd_dtiles(const T* pl, const T* pr, int64_t ndt, T* tb, int64_t tbp) {
 }
 
 // All tiles of one channel block: x tiles inside blocks of kDB displacement
-// tiles, so the x tile's PL columns and the block's PR window stay in L1.
+// tiles, so the x tile's PL columns and the block's PR window stay in L1. Tiles
+// whose PR columns all lie off the row (right position rpos0 + S * column outside
+// [0, W)) are skipped: their outputs are all 0 and the unpacking writes 0 there.
 template <class T, int KC>
-void fwd_block(const T* PL, const T* PR, T* TB, int64_t tbp, int64_t Xp, int64_t Dp, bool first) {
+void fwd_block(const T* PL, const T* PR, T* TB, int64_t tbp, int64_t Xp, int64_t Dp, bool first,
+               int64_t rpos0, int64_t S, int64_t W) {
   using V = simd_isa::Vec<T>;
   constexpr int N = V::N, TX = Tiles::fwd_tx, TD = Tiles::fwd_td;
   constexpr int64_t CPn = (KC + 1) * N, kDB = 4;
   const int64_t ndt = Dp / TD;
+  auto useful = [&](int64_t x0, int64_t kt) {
+    const int64_t col = x0 - kt * TD - (TD - 1) + Dp - 1;  // first PR column of the tile
+    return rpos0 + S * (col + TX + TD - 2) >= 0 && rpos0 + S * col < W;
+  };
   for (int64_t kb = 0; kb < ndt; kb += kDB) {
-    const int64_t nd = min64(kDB, ndt - kb);
+    const int64_t ke = min64(kb + kDB, ndt);
     for (int64_t x0 = 0; x0 < Xp; x0 += TX) {
+      int64_t ka = kb, kz = ke;
+      while (ka < kz && !useful(x0, ka)) ++ka;
+      while (kz > ka && !useful(x0, kz - 1)) --kz;
+      if (ka == kz) continue;
       const T* pl = PL + x0 * CPn;
-      const T* pr = PR + (x0 - kb * TD - (TD - 1) + Dp - 1) * CPn;
-      T* tb = TB + (kb * TD * tbp + x0) * N;
+      const T* pr = PR + (x0 - ka * TD - (TD - 1) + Dp - 1) * CPn;
+      T* tb = TB + (ka * TD * tbp + x0) * N;
       if (first)
-        fwd_dtiles<T, KC, false>(pl, pr, nd, tb, tbp);
+        fwd_dtiles<T, KC, false>(pl, pr, kz - ka, tb, tbp);
       else
-        fwd_dtiles<T, KC, true>(pl, pr, nd, tb, tbp);
+        fwd_dtiles<T, KC, true>(pl, pr, kz - ka, tb, tbp);
     }
   }
 }
@@ -310,14 +339,15 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
     const int64_t X0 = ch * plan.xc, X1 = min64(W, X0 + plan.xc);
     for (int64_t r = 0; r < S && X0 + r < X1; ++r) {
       const int64_t xb = X0 + r, Xn = ceil_div(X1 - xb, S), Xp = round_up(Xn, TX);
-      const int64_t jb = xb - s.min_disp;  // right column paired with xb at k = 0
+      const int64_t rpos0 = xb - s.min_disp - S * (Dp - 1);  // right position of PR column 0
       for (int64_t c0 = 0; c0 < cg;) {
         const int64_t KC = block_kc(cg - c0), kcv = min64(KC, cg - c0), CPn = col_pitch(KC) * N;
         for (int64_t c = 0; c < KC; ++c) {
           if (c < kcv) {
-            pack(lrow, nr, (c0 + c) * HW, xb, S, 0, W, Xp, PL.ptr + c * N, CPn);
-            pack(rrow, nr, (c0 + c) * HW, jb - S * (Dp - 1), S, 0, W, Xp + Dp - 1,
-                 PR.ptr + c * N, CPn);
+            const int64_t pf = c0 + c + 1 < cg ? HW : 0;
+            ES_PROF(0, pack(lrow, nr, (c0 + c) * HW, xb, S, 0, W, Xp, PL.ptr + c * N, CPn, pf));
+            ES_PROF(1, pack(rrow, nr, (c0 + c) * HW, rpos0, S, 0, W, Xp + Dp - 1, PR.ptr + c * N,
+                            CPn, pf));
           } else {
             for (int64_t q = 0; q < Xp; ++q) V::store(PL.ptr + q * CPn + c * N, V::zero());
             for (int64_t q = 0; q < Xp + Dp - 1; ++q)
@@ -325,22 +355,23 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
           }
         }
         const bool first = c0 == 0;
-        switch (KC) {
-          case 32: fwd_block<T, 32>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first); break;
-          case 16: fwd_block<T, 16>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first); break;
-          case 8: fwd_block<T, 8>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first); break;
-          default: fwd_block<T, 4>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first); break;
-        }
+        ES_PROF(2, switch (KC) {
+          case 32: fwd_block<T, 32>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
+          case 16: fwd_block<T, 16>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
+          case 8: fwd_block<T, 8>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
+          default: fwd_block<T, 4>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
+        });
         c0 += kcv;
       }
       // out[k][x] for x in the chunk; 0 where x - d_k falls outside [0, W).
       for (int64_t k = 0; k < D; ++k) {
         const int64_t d = s.min_disp + k * S;
-        unpack(TB.ptr + k * tbp * N, Xn, scale, orow, nr, k * HW, xb, S, max64(0, d),
-               min64(W, W + d));
+        ES_PROF(3, unpack(TB.ptr + k * tbp * N, Xn, scale, orow, nr, k * HW, xb, S, max64(0, d),
+                          min64(W, W + d)));
       }
     }
   }
+  simd_isa::stream_fence();
 }
 
 // ---------------------------------------------------------------------------
@@ -351,17 +382,26 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
 //   DIR < 0 (grad_left):  k = m + i - (TX - 1), column x0 + TX - 1 + D - 1 - m;
 //   DIR > 0 (grad_right): k = m - i,            column x0 + m.
 // Gp[q][k] (pitch gp vectors) is the packed gradient, W[col][c] (pitch KC + 1) the
-// packed window; the sums go to OUT[c][q] (pitch outp vectors).
+// packed window (window column col is position wpos0 + S * col); the sums go to
+// OUT[c][q] (pitch outp vectors). Columns off the row contribute 0 (Gp is 0 for
+// those pairs) and are skipped.
 template <class T, int KC, int DIR>
-void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* out,
-               int64_t outp) {
+void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* out, int64_t outp,
+               int64_t wpos0, int64_t S, int64_t W) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N, TX = Tiles::bwd_tx, TC = Tiles::bwd_tc;
   constexpr int64_t CPn = (KC + 1) * N;
   int64_t a[TX];
   for (int i = 0; i < TX; ++i) a[i] = DIR < 0 ? i - (TX - 1) : -i;
-  const int64_t m_end = D + TX - 1, s0 = TX - 1, s1 = D;  // [s0, s1): every row valid
+  // Columns on the row: position wpos0 + S * col(m) in [0, W).
+  const int64_t c_at0 = DIR < 0 ? x0 + TX - 1 + D - 1 : x0;  // col(0); col(m) = c_at0 + DIR * m
+  int64_t ma = 0, mb = D + TX - 1;
+  while (ma < mb && (wpos0 + S * (c_at0 + DIR * ma) < 0 || wpos0 + S * (c_at0 + DIR * ma) >= W)) ++ma;
+  while (mb > ma &&
+         (wpos0 + S * (c_at0 + DIR * (mb - 1)) < 0 || wpos0 + S * (c_at0 + DIR * (mb - 1)) >= W))
+    --mb;
+  const int64_t s0 = max64(TX - 1, ma), s1 = min64(D, mb);  // [s0, s1): every row valid
   for (int64_t ct = 0; ct < KC / TC; ++ct) {
     R acc[TX][TC];
     for (int i = 0; i < TX; ++i)
@@ -381,8 +421,8 @@ void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* o
         for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(g, cv[c], acc[i][c]);
       }
     };
-    int64_t m = 0;
-    for (; m < min64(s0, m_end); ++m) checked(m);
+    int64_t m = ma;
+    for (; m < min64(s0, mb); ++m) checked(m);
     if (s1 > s0) {
       const T* g[TX];
       for (int i = 0; i < TX; ++i) g[i] = Gp + ((x0 + i) * gp + s0 + a[i]) * N;
@@ -398,27 +438,31 @@ void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* o
         cp += DIR * CPn;
       }
     }
-    for (; m < m_end; ++m) checked(m);
+    for (; m < mb; ++m) checked(m);
     for (int c = 0; c < TC; ++c)
       for (int i = 0; i < TX; ++i) V::store(out + ((ct * TC + c) * outp + x0 + i) * N, acc[i][c]);
   }
 }
 
+// Window geometry of one backward block: column col is position wpos0 + S * col.
+struct Band {
+  int64_t Xp, D, wpos0, S, W;
+};
+
 template <class T, int KC, int DIR>
-void bwd_block(const T* Gp, int64_t gp, const T* Wn, int64_t Xp, int64_t D, T* out,
-               int64_t outp) {
-  for (int64_t x0 = 0; x0 < Xp; x0 += Tiles::bwd_tx)
-    bwd_tiles<T, KC, DIR>(Gp, gp, Wn, x0, D, out, outp);
+void bwd_block(const T* Gp, int64_t gp, const T* Wn, const Band& b, T* out, int64_t outp) {
+  for (int64_t x0 = 0; x0 < b.Xp; x0 += Tiles::bwd_tx)
+    bwd_tiles<T, KC, DIR>(Gp, gp, Wn, x0, b.D, out, outp, b.wpos0, b.S, b.W);
 }
 
 template <class T, int DIR>
-void bwd_dispatch(int64_t KC, const T* Gp, int64_t gp, const T* Wn, int64_t Xp, int64_t D,
-                  T* out, int64_t outp) {
+void bwd_dispatch(int64_t KC, const T* Gp, int64_t gp, const T* Wn, const Band& b, T* out,
+                  int64_t outp) {
   switch (KC) {
-    case 32: bwd_block<T, 32, DIR>(Gp, gp, Wn, Xp, D, out, outp); break;
-    case 16: bwd_block<T, 16, DIR>(Gp, gp, Wn, Xp, D, out, outp); break;
-    case 8: bwd_block<T, 8, DIR>(Gp, gp, Wn, Xp, D, out, outp); break;
-    default: bwd_block<T, 4, DIR>(Gp, gp, Wn, Xp, D, out, outp); break;
+    case 32: bwd_block<T, 32, DIR>(Gp, gp, Wn, b, out, outp); break;
+    case 16: bwd_block<T, 16, DIR>(Gp, gp, Wn, b, out, outp); break;
+    case 8: bwd_block<T, 8, DIR>(Gp, gp, Wn, b, out, outp); break;
+    default: bwd_block<T, 4, DIR>(Gp, gp, Wn, b, out, outp); break;
   }
 }
 
@@ -452,10 +496,13 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
       // (x, x - d_k) is off the row); grad_right reads G[k][xb + min + S (q + k)].
       for (int64_t k = 0; k < D; ++k) {
         const int64_t d = s.min_disp + k * S;
+        const int64_t pf = k + 1 < D ? HW : 0;
         if (left)
-          pack(grow, nr, k * HW, xb, S, max64(0, d), min64(W, W + d), Xp, GP.ptr + k * N, gp * N);
+          ES_PROF(4, pack(grow, nr, k * HW, xb, S, max64(0, d), min64(W, W + d), Xp,
+                          GP.ptr + k * N, gp * N, pf));
         else
-          pack(grow, nr, k * HW, xb + s.min_disp + S * k, S, 0, W, Xp, GP.ptr + k * N, gp * N);
+          ES_PROF(4, pack(grow, nr, k * HW, xb + s.min_disp + S * k, S, 0, W, Xp,
+                          GP.ptr + k * N, gp * N, pf + (pf ? S : 0)));
       }
       // Window columns: grad_left right[xb - min + S (col - (D - 1))], grad_right left[xb + min + S col].
       const int64_t wpos0 = left ? xb - s.min_disp - S * (D - 1) : xb + s.min_disp;
@@ -463,21 +510,25 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
         const int64_t KC = block_kc(cg - c0), kcv = min64(KC, cg - c0), CPn = col_pitch(KC) * N;
         for (int64_t c = 0; c < KC; ++c) {
           if (c < kcv) {
-            pack(wrow, nr, (c0 + c) * HW, wpos0, S, 0, W, Xp + D - 1, WIN.ptr + c * N, CPn);
+            const int64_t pf = c0 + c + 1 < cg ? HW : 0;
+            ES_PROF(5, pack(wrow, nr, (c0 + c) * HW, wpos0, S, 0, W, Xp + D - 1, WIN.ptr + c * N,
+                            CPn, pf));
           } else {
             for (int64_t q = 0; q < Xp + D - 1; ++q) V::store(WIN.ptr + q * CPn + c * N, V::zero());
           }
         }
+        const Band band{Xp, D, wpos0, S, W};
         if (left)
-          bwd_dispatch<T, -1>(KC, GP.ptr, gp, WIN.ptr, Xp, D, OUT.ptr, outp);
+          ES_PROF(6, bwd_dispatch<T, -1>(KC, GP.ptr, gp, WIN.ptr, band, OUT.ptr, outp));
         else
-          bwd_dispatch<T, 1>(KC, GP.ptr, gp, WIN.ptr, Xp, D, OUT.ptr, outp);
+          ES_PROF(6, bwd_dispatch<T, 1>(KC, GP.ptr, gp, WIN.ptr, band, OUT.ptr, outp));
         for (int64_t c = 0; c < kcv; ++c)
-          unpack(OUT.ptr + c * outp * N, Xn, scale, orow, nr, (c0 + c) * HW, xb, S, 0, W);
+          ES_PROF(7, unpack(OUT.ptr + c * outp * N, Xn, scale, orow, nr, (c0 + c) * HW, xb, S, 0, W));
         c0 += kcv;
       }
     }
   }
+  simd_isa::stream_fence();
 }
 
 }  // namespace

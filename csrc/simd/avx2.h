@@ -20,6 +20,8 @@ struct Tiles {
   static constexpr int64_t cache_budget = 512 * 1024;
 };
 
+inline void stream_fence() { _mm_sfence(); }
+
 template <class T>
 struct Vec;
 
@@ -33,6 +35,8 @@ struct Vec<float> {
   static R loadu(const float* p) { return _mm256_loadu_ps(p); }
   static void store(float* p, R v) { _mm256_store_ps(p, v); }
   static void storeu(float* p, R v) { _mm256_storeu_ps(p, v); }
+  // Non-temporal store of a full vector; p must be aligned to the vector size.
+  static void stream(float* p, R v) { _mm256_stream_ps(p, v); }
   static R fmadd(R a, R b, R c) { return _mm256_fmadd_ps(a, b, c); }
   static R add(R a, R b) { return _mm256_add_ps(a, b); }
   static R mul(R a, R b) { return _mm256_mul_ps(a, b); }
@@ -83,6 +87,7 @@ struct Vec<double> {
   static R loadu(const double* p) { return _mm256_loadu_pd(p); }
   static void store(double* p, R v) { _mm256_store_pd(p, v); }
   static void storeu(double* p, R v) { _mm256_storeu_pd(p, v); }
+  static void stream(double* p, R v) { _mm256_stream_pd(p, v); }
   static R fmadd(R a, R b, R c) { return _mm256_fmadd_pd(a, b, c); }
   static R add(R a, R b) { return _mm256_add_pd(a, b); }
   static R mul(R a, R b) { return _mm256_mul_pd(a, b); }

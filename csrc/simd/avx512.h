@@ -19,12 +19,19 @@ struct Tiles {
   static constexpr int fwd_td = 6;   // displacements per forward tile (24 accumulators)
   static constexpr int bwd_tx = 6;   // x positions per backward tile
   static constexpr int bwd_tc = 4;   // channels per backward tile (24 accumulators)
+#ifdef ES_BUDGET_KB
+  static constexpr int64_t cache_budget = ES_BUDGET_KB * 1024;
+#else
   static constexpr int64_t cache_budget = 1800 * 1024;  // bytes of packed data kept in L2
+#endif
 };
 
 inline __mmask16 lane_mask16(int lo, int hi) {
   return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
+
+// Orders the non-temporal stores before whatever the caller does next.
+inline void stream_fence() { _mm_sfence(); }
 
 template <class T>
 struct Vec;
@@ -39,6 +46,8 @@ struct Vec<float> {
   static R loadu(const float* p) { return _mm512_loadu_ps(p); }
   static void store(float* p, R v) { _mm512_store_ps(p, v); }
   static void storeu(float* p, R v) { _mm512_storeu_ps(p, v); }
+  // Non-temporal store of a full, 64-byte aligned vector (write-once results).
+  static void stream(float* p, R v) { _mm512_stream_ps(p, v); }
   static R fmadd(R a, R b, R c) { return _mm512_fmadd_ps(a, b, c); }
   static R add(R a, R b) { return _mm512_add_ps(a, b); }
   static R mul(R a, R b) { return _mm512_mul_ps(a, b); }
@@ -91,6 +100,7 @@ struct Vec<double> {
   static R loadu(const double* p) { return _mm512_loadu_pd(p); }
   static void store(double* p, R v) { _mm512_store_pd(p, v); }
   static void storeu(double* p, R v) { _mm512_storeu_pd(p, v); }
+  static void stream(double* p, R v) { _mm512_stream_pd(p, v); }
   static R fmadd(R a, R b, R c) { return _mm512_fmadd_pd(a, b, c); }
   static R add(R a, R b) { return _mm512_add_pd(a, b); }
   static R mul(R a, R b) { return _mm512_mul_pd(a, b); }

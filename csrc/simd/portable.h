@@ -18,6 +18,8 @@ struct Tiles {
   static constexpr int64_t cache_budget = 512 * 1024;
 };
 
+inline void stream_fence() {}
+
 template <class T>
 struct Vec {
   typedef T R __attribute__((vector_size(16)));
@@ -32,6 +34,7 @@ struct Vec {
   }
   static void store(T* p, R v) { storeu(p, v); }
   static void storeu(T* p, R v) { std::memcpy(p, &v, sizeof(R)); }
+  static void stream(T* p, R v) { storeu(p, v); }
   static R fmadd(R a, R b, R c) { return a * b + c; }
   static R add(R a, R b) { return a + b; }
   static R mul(R a, R b) { return a * b; }
