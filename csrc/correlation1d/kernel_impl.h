@@ -291,7 +291,7 @@ void fwd_block(const T* PL, const T* PR, T* TB, int64_t tbp, int64_t Xp, int64_t
                int64_t rpos0, int64_t S, int64_t W) {
   using V = simd_isa::Vec<T>;
   constexpr int N = V::N, TX = Tiles::fwd_tx, TD = Tiles::fwd_td;
-  constexpr int64_t CPn = (KC + 1) * N, kDB = 4;
+  constexpr int64_t CPn = (KC + 1) * N, kDB = 2;
   const int64_t ndt = Dp / TD;
   auto useful = [&](int64_t x0, int64_t kt) {
     const int64_t col = x0 - kt * TD - (TD - 1) + Dp - 1;  // first PR column of the tile
@@ -386,61 +386,103 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
 // OUT[c][q] (pitch outp vectors). Columns off the row contribute 0 (Gp is 0 for
 // those pairs) and are skipped.
 template <class T, int KC, int DIR>
-void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* out, int64_t outp,
-               int64_t wpos0, int64_t S, int64_t W) {
+struct BwdTile {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
-  constexpr int N = V::N, TX = Tiles::bwd_tx, TC = Tiles::bwd_tc;
-  constexpr int64_t CPn = (KC + 1) * N;
-  int64_t a[TX];
-  for (int i = 0; i < TX; ++i) a[i] = DIR < 0 ? i - (TX - 1) : -i;
+  static constexpr int N = V::N, TX = Tiles::bwd_tx, TC = Tiles::bwd_tc;
+  static constexpr int64_t CPn = (KC + 1) * N;
+  // Row i of the tile pairs window column m with displacement m + off(i).
+  static constexpr int64_t off(int i) { return DIR < 0 ? i - (TX - 1) : -i; }
+
+  R acc[TX][TC];
+  const T* Gp;
+  int64_t gp, x0;
+
+  // One band column for rows [LO, HI) (the rows whose displacement is valid).
+  template <int LO, int HI>
+  void step(const T* cp, int64_t m) {
+    R cv[TC];
+    for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
+    for (int i = LO; i < HI; ++i) {
+      const R g = V::load(Gp + ((x0 + i) * gp + m + off(i)) * N);
+      for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(g, cv[c], acc[i][c]);
+    }
+  }
+  // The ramps at the band ends, where only some rows are valid; u = m
+  // (ramp in, m < TX - 1) or m - D (ramp out, 0 <= u < TX - 1).
+  template <int U = 0>
+  void ramp_in(const T* cp, int64_t m) {
+    if constexpr (U < TX - 1) {
+      if (m != U) return ramp_in<U + 1>(cp, m);
+      if constexpr (DIR < 0) step<TX - 1 - U, TX>(cp, m); else step<0, U + 1>(cp, m);
+    }
+  }
+  template <int U = 0>
+  void ramp_out(const T* cp, int64_t m, int64_t u) {
+    if constexpr (U < TX - 1) {
+      if (u != U) return ramp_out<U + 1>(cp, m, u);
+      if constexpr (DIR < 0) step<0, TX - 1 - U>(cp, m); else step<U + 1, TX>(cp, m);
+    }
+  }
+  // Both ends at once (D < TX - 1): test every row.
+  void checked(const T* cp, int64_t m, int64_t D) {
+    R cv[TC];
+    for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
+    for (int i = 0; i < TX; ++i) {
+      const int64_t k = m + off(i);
+      if (k < 0 || k >= D) continue;
+      const R g = V::load(Gp + ((x0 + i) * gp + k) * N);
+      for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(g, cv[c], acc[i][c]);
+    }
+  }
+};
+
+template <class T, int KC, int DIR>
+void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* out, int64_t outp,
+               int64_t wpos0, int64_t S, int64_t W) {
+  using Tile = BwdTile<T, KC, DIR>;
+  using V = typename Tile::V;
+  using R = typename Tile::R;
+  constexpr int N = Tile::N, TX = Tile::TX, TC = Tile::TC;
+  constexpr int64_t CPn = Tile::CPn;
   // Columns on the row: position wpos0 + S * col(m) in [0, W).
   const int64_t c_at0 = DIR < 0 ? x0 + TX - 1 + D - 1 : x0;  // col(0); col(m) = c_at0 + DIR * m
+  auto on_row = [&](int64_t m) {
+    const int64_t pos = wpos0 + S * (c_at0 + DIR * m);
+    return pos >= 0 && pos < W;
+  };
   int64_t ma = 0, mb = D + TX - 1;
-  while (ma < mb && (wpos0 + S * (c_at0 + DIR * ma) < 0 || wpos0 + S * (c_at0 + DIR * ma) >= W)) ++ma;
-  while (mb > ma &&
-         (wpos0 + S * (c_at0 + DIR * (mb - 1)) < 0 || wpos0 + S * (c_at0 + DIR * (mb - 1)) >= W))
-    --mb;
+  while (ma < mb && !on_row(ma)) ++ma;
+  while (mb > ma && !on_row(mb - 1)) --mb;
   const int64_t s0 = max64(TX - 1, ma), s1 = min64(D, mb);  // [s0, s1): every row valid
+  Tile t;
+  t.Gp = Gp, t.gp = gp, t.x0 = x0;
   for (int64_t ct = 0; ct < KC / TC; ++ct) {
-    R acc[TX][TC];
     for (int i = 0; i < TX; ++i)
-      for (int c = 0; c < TC; ++c) acc[i][c] = V::zero();
-    const T* colbase = Wn + ct * TC * N;
-    auto col = [&](int64_t m) {
-      return colbase + (DIR < 0 ? x0 + TX - 1 + D - 1 - m : x0 + m) * CPn;
-    };
-    auto checked = [&](int64_t m) {
-      const T* cp = col(m);
-      R cv[TC];
-      for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
-      for (int i = 0; i < TX; ++i) {
-        const int64_t k = m + a[i];
-        if (k < 0 || k >= D) continue;
-        const R g = V::load(Gp + ((x0 + i) * gp + k) * N);
-        for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(g, cv[c], acc[i][c]);
-      }
-    };
+      for (int c = 0; c < TC; ++c) t.acc[i][c] = V::zero();
+    const T* col0 = Wn + (ct * TC + c_at0 * (KC + 1)) * N;  // column of m = 0
     int64_t m = ma;
-    for (; m < min64(s0, mb); ++m) checked(m);
-    if (s1 > s0) {
+    if (s1 < s0) {
+      for (; m < mb; ++m) t.checked(col0 + DIR * m * CPn, m, D);
+    } else {
+      for (; m < s0; ++m) t.ramp_in(col0 + DIR * m * CPn, m);
       const T* g[TX];
-      for (int i = 0; i < TX; ++i) g[i] = Gp + ((x0 + i) * gp + s0 + a[i]) * N;
-      const T* cp = col(s0);
+      for (int i = 0; i < TX; ++i) g[i] = Gp + ((x0 + i) * gp + s0 + Tile::off(i)) * N;
+      const T* cp = col0 + DIR * s0 * CPn;
       for (; m < s1; ++m) {
         R cv[TC];
         for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
         for (int i = 0; i < TX; ++i) {
           const R gv = V::load(g[i]);
           g[i] += N;
-          for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(gv, cv[c], acc[i][c]);
+          for (int c = 0; c < TC; ++c) t.acc[i][c] = V::fmadd(gv, cv[c], t.acc[i][c]);
         }
         cp += DIR * CPn;
       }
+      for (; m < mb; ++m) t.ramp_out(col0 + DIR * m * CPn, m, m - D);
     }
-    for (; m < mb; ++m) checked(m);
     for (int c = 0; c < TC; ++c)
-      for (int i = 0; i < TX; ++i) V::store(out + ((ct * TC + c) * outp + x0 + i) * N, acc[i][c]);
+      for (int i = 0; i < TX; ++i) V::store(out + ((ct * TC + c) * outp + x0 + i) * N, t.acc[i][c]);
   }
 }
 
