@@ -2,22 +2,26 @@
 // ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC target` and
 // its vector helpers (ES_SIMD_NS: csrc/simd/<isa>.h).
 //
-// Layout: rows in SIMD lanes. N rows of the flattened (b, y) index form a row
-// block; every operand is packed as vectors of those N rows, one vector per
-// (column, channel) or (column, displacement), so that
-//     out[k][x] = sum_c PL[x][c] * PR[x - d_k][c]
-// is a sum of element-wise products of whole vectors: aligned full loads, no
-// shuffles and no wasted lanes in the inner loops. Transposes happen only when
-// packing the inputs and unpacking the results.
+// One work item is one image row (b, y) of one channel group, so items write
+// disjoint outputs with a fixed summation order: results are bitwise the same for
+// any thread count. Stride S > 1 splits a row into S residue classes
+// x = r + S x'; in class coordinates the displacements are k = 0..D-1 with
+// stride 1 (x' pairs with right column j' = x' - k, at position r - min + S j').
 //
-// Stride S > 1 splits each x chunk into S residue classes x = xb + S q; in class
-// coordinates the displacements are 0..D-1 with stride 1 (d_k = min + S k pairs
-// column q of left with column q - k of right, offset by min), so the compute
-// kernels only ever see stride 1.
-//
-// Work items are (group, row block, x chunk) [backward: and which gradient]; each
-// writes a disjoint part of the output with a fixed summation order, so results
-// are bitwise the same for any thread count.
+// Vectors run over N consecutive x. With the right value broadcast, one FMA per
+// channel serves a whole diagonal of the (x, k) band:
+//     acc_t[l] += left[c][x0 + l] * right[c][x0 - t]      (lane l <-> k = l + t)
+// so the inner loops are an aligned load plus broadcast FMAs, straight from a
+// copy of the row (no transposes, no unaligned loads, no shuffles); the price is
+// N - 1 extra diagonals at the band ends. The output is read back along the
+// diagonals with gathers from a small L1 buffer. The backward is the same with
+// the diagonals of grad_output (gathered) times broadcast right (left) values,
+// channels as the accumulators:
+//     grad_left[c][x0 + l]  += G[l + t][x0 + l] * right[c][x0 - t]
+//     grad_right[c][j0 + l] += G[t - l][j0 + t] * left[c][j0 + t]
+// Lanes whose pair falls outside the band or the row never take part (masked
+// FMAs at the band ends, 0 written where the output is outside), so non-finite
+// inputs propagate exactly as in the reference.
 #ifndef ES_ISA_NS
 #error "include through kernel_<isa>.cpp"
 #endif
@@ -34,7 +38,7 @@ namespace correlation1d {
 namespace ES_ISA_NS {
 namespace {
 
-// Section timing hook for the standalone profiling harness; a no-op here.
+// Section timing hook for a standalone profiling harness; a no-op here.
 #ifndef ES_PROF
 #define ES_PROF(slot, ...) __VA_ARGS__
 #endif
@@ -44,122 +48,74 @@ using Tiles = simd_isa::Tiles;
 
 inline int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
 inline int64_t max64(int64_t a, int64_t b) { return a > b ? a : b; }
-inline int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }
-inline int64_t round_up(int64_t a, int64_t b) { return ceil_div(a, b) * b; }
 inline int64_t clamp64(int64_t v, int64_t lo, int64_t hi) { return v < lo ? lo : v > hi ? hi : v; }
+inline int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }  // a >= 0, b > 0
+inline int64_t round_up(int64_t a, int64_t b) { return ceil_div(a, b) * b; }
+// Floor / ceiling of a / b for any sign of a, b > 0.
+inline int64_t floor_div_s(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+inline int64_t ceil_div_s(int64_t a, int64_t b) { return -floor_div_s(-a, b); }
 
-// Channels are processed in blocks of KC in {32, 16, 8, 4} (a compile-time column
-// pitch for the kernels); a block's channels past the group's end are zero.
-constexpr int64_t kMaxKC = 32;
-inline int64_t block_kc(int64_t remaining) {
-  return remaining >= 32 ? 32 : remaining >= 16 ? 16 : remaining >= 8 ? 8 : 4;
-}
-// Column pitch in vectors: odd, so the N stores of one transpose (and the
-// columns one tile reads) fall into different L1 sets.
-inline int64_t col_pitch(int64_t kc) { return kc + 1; }
-
-// Per-call scratch, 64-byte aligned and zeroed (padding lanes read by the
-// transposes must hold finite values).
+// A pitch (in elements of one vector of N) whose byte size is an odd multiple
+// of 64, so that rows walked at a fixed column fall into different L1 sets.
 template <class T>
-struct Scratch {
-  T* ptr = nullptr;
-  explicit Scratch(int64_t elems) {
-    const size_t bytes = static_cast<size_t>(round_up(max64(elems, 1) * int64_t(sizeof(T)), 64));
-    ptr = static_cast<T*>(std::aligned_alloc(64, bytes));
-    if (ptr == nullptr) throw std::bad_alloc();
-    std::memset(ptr, 0, bytes);
-  }
-  ~Scratch() { std::free(ptr); }
-  Scratch(const Scratch&) = delete;
-  Scratch& operator=(const Scratch&) = delete;
-};
-
-// How the work is cut: row blocks of N rows of the flattened (b, y) index, x chunks
-// of `xc` columns (sized so one item's packed data stays in L2).
-struct Plan {
-  int64_t N, rows, nrb, xc, nch, nwhich, items;
-};
-
-Plan make_plan(const Shape& s, int64_t N, int64_t xn_max, int64_t nwhich) {
-  Plan p;
-  p.N = N;
-  p.rows = s.B * s.H;
-  p.nrb = ceil_div(p.rows, N);
-  // Chunks are whole multiples of N columns per residue class (aligned stores).
-  const int64_t unit = N * s.stride;
-  const int64_t xc_max = max64(unit, xn_max / N * N * s.stride);
-  p.nch = ceil_div(s.W, xc_max);
-  p.xc = round_up(ceil_div(s.W, p.nch), unit);
-  p.nch = ceil_div(s.W, p.xc);
-  p.nwhich = nwhich;
-  p.items = s.G * p.nrb * p.nch * nwhich;
+int64_t odd_pitch(int64_t n, int64_t N) {
+  int64_t p = round_up(max64(n, 1), N);
+  if ((p * int64_t(sizeof(T)) / 64) % 2 == 0) p += N;
   return p;
 }
 
-// Forward per-item working set, in vectors: TB (Dp x Xn) + PL (Xn x CP) + PR ((Xn + Dp) x CP).
+// Per-thread scratch kept across calls (a fresh allocation per call would be
+// faulted in page by page every time), 64-byte aligned; grows, never shrinks.
+struct ThreadBuffer {
+  void* ptr = nullptr;
+  size_t bytes = 0;
+  ~ThreadBuffer() { std::free(ptr); }
+};
+inline void* thread_scratch(size_t bytes) {
+  static thread_local ThreadBuffer buf;
+  bytes = (bytes + 63) / 64 * 64;
+  if (buf.bytes < bytes) {
+    std::free(buf.ptr);
+    buf.ptr = std::aligned_alloc(64, bytes);
+    buf.bytes = buf.ptr ? bytes : 0;
+    if (buf.ptr == nullptr) throw std::bad_alloc();
+  }
+  return buf.ptr;
+}
+
+// Carves 64-byte aligned arrays out of one scratch block.
 template <class T>
-Plan forward_plan(const Shape& s) {
-  using V = simd_isa::Vec<T>;
-  const int64_t vbytes = V::N * int64_t(sizeof(T));
-  const int64_t Dp = round_up(s.D, Tiles::fwd_td), CP = col_pitch(block_kc(s.C / s.G));
-  const int64_t budget = Tiles::cache_budget / vbytes;
-  int64_t xn_max = (budget - Dp * CP) / (Dp + 2 * CP);
-#ifdef ES_FWD_XN
-  xn_max = ES_FWD_XN;
-#endif
-  return make_plan(s, V::N, xn_max, 1);
-}
+struct Carver {
+  int64_t total = 0;  // elements
+  int64_t take(int64_t n) {
+    const int64_t at = total;
+    total += round_up(max64(n, 1), 64 / int64_t(sizeof(T)));
+    return at;
+  }
+};
 
-// Backward per-item working set: G packed (Xn x D) + window ((Xn + D) x CP) + result (KC x Xn).
+// dst[q] = src[pos0 + S q] for positions in [lo, hi), 0 elsewhere, q in [0, n).
 template <class T>
-Plan backward_plan(const Shape& s, int64_t nwhich) {
-  using V = simd_isa::Vec<T>;
-  const int64_t vbytes = V::N * int64_t(sizeof(T));
-  const int64_t KC = block_kc(s.C / s.G), CP = col_pitch(KC);
-  const int64_t budget = Tiles::cache_budget / vbytes;
-  int64_t xn_max = (budget - s.D * CP) / (s.D + 1 + CP + KC);
-#ifdef ES_BWD_XN
-  xn_max = ES_BWD_XN;
-#endif
-  return make_plan(s, V::N, xn_max, nwhich);
-}
-
-int64_t forward_items(const Shape& s, int64_t elem_size) {
-  return elem_size == 8 ? forward_plan<double>(s).items : forward_plan<float>(s).items;
-}
-
-// Backward items count both gradients; the kernel skips the items of a gradient
-// that is not wanted (its pointer is null), so the count does not depend on it.
-int64_t backward_items(const Shape& s, int64_t elem_size) {
-  return elem_size == 8 ? backward_plan<double>(s, 2).items : backward_plan<float>(s, 2).items;
-}
-
-// The N rows of one row block: pointer to element (c = 0 | k = 0, x = 0) of each
-// row for a [B, Cx, H, W] tensor whose group g starts at channel g * cg; null for
-// the rows past the end (they read as 0 and are never written).
-template <class T, class P>
-int64_t row_pointers(const Shape& s, int64_t N, int64_t rb, P* base, int64_t cx, int64_t c0,
-                     P** rows) {
-  const int64_t r0 = rb * N, nr = min64(N, s.B * s.H - r0);
-  for (int64_t l = 0; l < N; ++l) {
-    if (l < nr) {
-      const int64_t b = (r0 + l) / s.H, y = (r0 + l) % s.H;
-      rows[l] = base + ((b * cx + c0) * s.H + y) * s.W;
-    } else {
-      rows[l] = nullptr;
+void stage_row(const T* src, int64_t pos0, int64_t S, int64_t lo, int64_t hi, int64_t n, T* dst) {
+  if (S == 1) {
+    const int64_t a = clamp64(lo - pos0, 0, n), b = clamp64(hi - pos0, a, n);
+    if (a > 0) std::memset(dst, 0, size_t(a) * sizeof(T));
+    if (b > a) std::memcpy(dst + a, src + pos0 + a, size_t(b - a) * sizeof(T));
+    if (n > b) std::memset(dst + b, 0, size_t(n - b) * sizeof(T));
+  } else {
+    for (int64_t q = 0; q < n; ++q) {
+      const int64_t x = pos0 + S * q;
+      dst[q] = (x >= lo && x < hi) ? src[x] : T(0);
     }
   }
-  return nr;
 }
 
-// Packs nq columns: vector q (at dst + q * pitch) holds, in lane l, row l at
-// position pos0 + S * q (+ off), or 0 where that position is outside [lo, hi) or
-// the row does not exist. Reads nothing outside [lo, hi) of any row. pf != 0:
-// prefetch the same positions at off + pf (the plane packed next), which hides
-// the memory latency of these short strided row segments.
+// Transposing copy: vector q (at dst + q * pitch) holds, in lane l, row l at
+// position pos0 + S * q, or 0 where that position is outside [lo, hi) or the
+// row does not exist (l >= nr). Reads nothing outside [lo, hi) of any row.
 template <class T>
-void pack(const T* const* rows, int64_t nr, int64_t off, int64_t pos0, int64_t S, int64_t lo,
-          int64_t hi, int64_t nq, T* dst, int64_t pitch, int64_t pf = 0) {
+void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo, int64_t hi,
+          int64_t nq, T* dst, int64_t pitch) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
@@ -175,19 +131,16 @@ void pack(const T* const* rows, int64_t nr, int64_t off, int64_t pos0, int64_t S
         continue;
       }
       if (a == 0 && b == N && nr == N) {
-        for (int l = 0; l < N; ++l) v[l] = V::loadu(rows[l] + off + p);
-        if (pf != 0)
-          for (int l = 0; l < N; ++l) __builtin_prefetch(rows[l] + off + pf + p, 0, 2);
+        for (int l = 0; l < N; ++l) v[l] = V::loadu(rows[l] + p);
       } else {
-        for (int l = 0; l < N; ++l)
-          v[l] = l < nr ? V::load_part(rows[l] + off, p, a, b) : V::zero();
+        for (int l = 0; l < N; ++l) v[l] = l < nr ? V::load_part(rows[l], p, a, b) : V::zero();
       }
     } else {
       alignas(64) T t[N];
       for (int l = 0; l < N; ++l) {
         for (int e = 0; e < N; ++e) {
           const int64_t x = p + S * e;
-          t[e] = (l < nr && x >= lo && x < hi) ? rows[l][off + x] : T(0);
+          t[e] = (l < nr && x >= lo && x < hi) ? rows[l][x] : T(0);
         }
         v[l] = V::load(t);
       }
@@ -197,177 +150,182 @@ void pack(const T* const* rows, int64_t nr, int64_t off, int64_t pos0, int64_t S
   }
 }
 
-// Unpacks nq columns of a [.][q] result row (src + q vectors, zero-padded to a
-// multiple of N): out row l, position pos0 + S * q (q < nq) = scale * value, and
-// 0 for the lanes whose position is outside [vlo, vhi).
+// Writes lanes [0, n) of v to row positions pos0 + S * l (streaming a full
+// aligned vector: results are written once, so skip the read-for-ownership).
 template <class T>
-void unpack(const T* src, int64_t nq, T scale, T* const* rows, int64_t nr, int64_t off,
-            int64_t pos0, int64_t S, int64_t vlo, int64_t vhi) {
+void store_lanes(T* row, int64_t pos0, int64_t S, typename simd_isa::Vec<T>::R v, int n) {
+  using V = simd_isa::Vec<T>;
+  constexpr int N = V::N;
+  if (S == 1) {
+    T* dst = row + pos0;
+    if (n == N && (reinterpret_cast<uintptr_t>(dst) & (sizeof(v) - 1)) == 0)
+      V::stream(dst, v);
+    else if (n == N)
+      V::storeu(dst, v);
+    else
+      V::store_part(row, pos0, v, 0, n);
+  } else {
+    alignas(64) T t[N];
+    V::store(t, v);
+    for (int l = 0; l < n; ++l) row[pos0 + S * l] = t[l];
+  }
+}
+
+// Row (b, y) of plane c of a [B, Cx, H, W] tensor.
+template <class P>
+P* plane_row(P* base, const Shape& s, int64_t cx, int64_t b, int64_t c, int64_t y) {
+  return base + ((b * cx + c) * s.H + y) * s.W;
+}
+
+// Prefetches (into L2) the rows the next item will copy, a few lines at a time
+// from inside the current item's compute, so that the copies hit L2 instead of
+// waiting on memory: rows (b, y) of planes c0 .. c0 + n - 1 of up to 3 tensors.
+template <class T>
+struct RowPrefetch {
+  struct Planes {
+    const T* base = nullptr;
+    int64_t cx = 0, c0 = 0, n = 0;
+  };
+  Planes set[3];
+  int nset = 0;
+  int64_t b = 0, y = 0, lines = 0;  // lines per row
+  int cur = 0;
+  int64_t plane = 0, line = 0, left = 0;
+  void reset(const Shape& s, int64_t b_, int64_t y_) {
+    nset = 0, b = b_, y = y_, cur = 0, plane = 0, line = 0, left = 0;
+    lines = (s.W * int64_t(sizeof(T)) + 63) / 64 + 1;
+  }
+  void add(const T* base, int64_t cx, int64_t c0, int64_t n) {
+    set[nset++] = Planes{base, cx, c0, n};
+    left += n * lines;
+  }
+  int64_t total() const { return left; }
+  void step(const Shape& s, int64_t n) {
+    for (; n > 0 && cur < nset; --n, --left) {
+      const Planes& q = set[cur];
+      const char* row = reinterpret_cast<const char*>(plane_row(q.base, s, q.cx, b, q.c0 + plane, y));
+      // Lines from the row's first cache line on; the last one may lie past the
+      // row, still inside the tensor or its allocation's last line.
+      const uintptr_t first = reinterpret_cast<uintptr_t>(row) & ~uintptr_t(63);
+      __builtin_prefetch(reinterpret_cast<const void*>(first + uintptr_t(line) * 64), 0, 2);
+      if (++line == lines - 1 || (line + 1) * 64 > s.W * int64_t(sizeof(T)) + 63) {
+        line = 0;
+        if (++plane == q.n) plane = 0, ++cur;
+      }
+    }
+  }
+};
+
+int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
+
+// ---------------------------------------------------------------------------
+// Forward. acc_{t0+i} = sum_c ls[c][0..N) * rs[c][-i] for i < TT; ls = left row
+// copy at x0, rs = right row copy at j' = x0 - t0 (pitches lp, rp).
+template <class T, int TT>
+void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
-  const R sv = V::set1(scale);
-  for (int64_t q = 0; q < nq; q += N) {
-    const int n = static_cast<int>(min64(N, nq - q));
-    const int64_t p = pos0 + S * q;
-    R v[N];
-    for (int e = 0; e < N; ++e) v[e] = V::load(src + (q + e) * N);
-    V::transpose(v);
-    if (S == 1) {
-      const int a = static_cast<int>(clamp64(vlo - p, 0, n));
-      const int b = static_cast<int>(clamp64(vhi - p, a, n));
-      for (int64_t l = 0; l < nr; ++l) {
-        R o = V::mul(v[l], sv);
-        if (a != 0 || b != N) o = V::keep(o, a, b);
-        T* dst = rows[l] + off + p;
-        if (n < N)
-          V::store_part(rows[l] + off, p, o, 0, n);
-        else if ((reinterpret_cast<uintptr_t>(dst) & (sizeof(R) - 1)) == 0)
-          V::stream(dst, o);  // results are written once: skip the read-for-ownership
-        else
-          V::storeu(dst, o);
-      }
-    } else {
-      alignas(64) T t[N];
-      for (int64_t l = 0; l < nr; ++l) {
-        V::store(t, V::mul(v[l], sv));
-        for (int e = 0; e < n; ++e) {
-          const int64_t x = p + S * e;
-          rows[l][off + x] = (x >= vlo && x < vhi) ? t[e] : T(0);
-        }
-      }
-    }
+  R acc[TT];
+#pragma GCC unroll 32
+  for (int i = 0; i < TT; ++i) acc[i] = V::zero();
+  for (int64_t c = 0; c < cg; ++c) {
+    const R l = V::load(ls);
+#pragma GCC unroll 32
+    for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::bcast(rs - i), acc[i]);
+    ls += lp;
+    rs += rp;
   }
+#pragma GCC unroll 32
+  for (int i = 0; i < TT; ++i) V::store(sb + i * N, acc[i]);
 }
 
-// ---------------------------------------------------------------------------
-// Forward. One call: a column of `ndt` displacement tiles for the x tile at `pl`.
-// acc[i][t] (x0 + i, k0 + t) += PL[x0 + i][c] * PR[x0 + i - k0 - t][c]; the PR
-// column for m = i - t + TD - 1 is pr + m * CP (pr: m = 0 of the first d tile).
-// TB[k][x] (pitch tbp vectors) receives the sums (ADD: adds to what is there).
-template <class T, int KC, bool ADD>
-void fwd_dtiles(const T* pl, const T* pr, int64_t ndt, T* tb, int64_t tbp) {
-  using V = simd_isa::Vec<T>;
-  using R = typename V::R;
-  constexpr int N = V::N, TX = Tiles::fwd_tx, TD = Tiles::fwd_td;
-  constexpr int64_t CPn = (KC + 1) * N;
-  for (int64_t dt = 0; dt < ndt; ++dt) {
-    R acc[TX][TD];
-    for (int i = 0; i < TX; ++i)
-      for (int t = 0; t < TD; ++t) acc[i][t] = V::zero();
-    const T* a = pl;
-    const T* b = pr;
-#pragma GCC unroll 2
-    for (int c = 0; c < KC; ++c) {
-      R l[TX];
-      for (int i = 0; i < TX; ++i) l[i] = V::load(a + i * CPn);
-      for (int m = 0; m < TX + TD - 1; ++m) {
-        const R r = V::load(b + m * CPn);
-        for (int i = 0; i < TX; ++i) {
-          const int t = i - m + TD - 1;
-          if (t >= 0 && t < TD) acc[i][t] = V::fmadd(l[i], r, acc[i][t]);
-        }
-      }
-      a += N;
-      b += N;
-    }
-    for (int i = 0; i < TX; ++i) {
-      for (int t = 0; t < TD; ++t) {
-        T* q = tb + (t * tbp + i) * N;
-        V::store(q, ADD ? V::add(acc[i][t], V::load(q)) : acc[i][t]);
-      }
-    }
-    pr -= TD * CPn;
-    tb += TD * tbp * N;
-  }
+template <class T>
+using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
+
+template <class T, int TT>
+FwdTileFn<T> fwd_tile_for() {
+  if constexpr (TT <= Tiles::fwd_tt) return &fwd_tile<T, TT>;
+  return nullptr;
 }
 
-// All tiles of one channel block: x tiles inside blocks of kDB displacement
-// tiles, so the x tile's PL columns and the block's PR window stay in L1. Tiles
-// whose PR columns all lie off the row (right position rpos0 + S * column outside
-// [0, W)) are skipped: their outputs are all 0 and the unpacking writes 0 there.
-template <class T, int KC>
-void fwd_block(const T* PL, const T* PR, T* TB, int64_t tbp, int64_t Xp, int64_t Dp, bool first,
-               int64_t rpos0, int64_t S, int64_t W) {
-  using V = simd_isa::Vec<T>;
-  constexpr int N = V::N, TX = Tiles::fwd_tx, TD = Tiles::fwd_td;
-  constexpr int64_t CPn = (KC + 1) * N, kDB = 2;
-  const int64_t ndt = Dp / TD;
-  auto useful = [&](int64_t x0, int64_t kt) {
-    const int64_t col = x0 - kt * TD - (TD - 1) + Dp - 1;  // first PR column of the tile
-    return rpos0 + S * (col + TX + TD - 2) >= 0 && rpos0 + S * col < W;
-  };
-  for (int64_t kb = 0; kb < ndt; kb += kDB) {
-    const int64_t ke = min64(kb + kDB, ndt);
-    for (int64_t x0 = 0; x0 < Xp; x0 += TX) {
-      int64_t ka = kb, kz = ke;
-      while (ka < kz && !useful(x0, ka)) ++ka;
-      while (kz > ka && !useful(x0, kz - 1)) --kz;
-      if (ka == kz) continue;
-      const T* pl = PL + x0 * CPn;
-      const T* pr = PR + (x0 - ka * TD - (TD - 1) + Dp - 1) * CPn;
-      T* tb = TB + (ka * TD * tbp + x0) * N;
-      if (first)
-        fwd_dtiles<T, KC, false>(pl, pr, kz - ka, tb, tbp);
-      else
-        fwd_dtiles<T, KC, true>(pl, pr, kz - ka, tb, tbp);
-    }
+template <class T>
+FwdTileFn<T> pick_fwd_tile(int64_t tt) {
+  switch (tt) {
+    case 4: return fwd_tile_for<T, 4>();
+    case 8: return fwd_tile_for<T, 8>();
+    case 12: return fwd_tile_for<T, 12>();
+    case 16: return fwd_tile_for<T, 16>();
+    case 20: return fwd_tile_for<T, 20>();
+    case 24: return fwd_tile_for<T, 24>();
+    default: return fwd_tile_for<T, 28>();
   }
 }
 
 template <class T>
 void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   using V = simd_isa::Vec<T>;
-  constexpr int N = V::N, TX = Tiles::fwd_tx, TD = Tiles::fwd_td;
-  const Plan plan = forward_plan<T>(s);
-  const int64_t cg = s.C / s.G, HW = s.H * s.W, W = s.W, S = s.stride, D = s.D;
-  const int64_t Dp = round_up(D, TD);
-  const int64_t xn_max = ceil_div(plan.xc, S), xp_max = round_up(xn_max, TX);
-  const int64_t cp_max = col_pitch(block_kc(cg));
-  const int64_t tbp = round_up(xp_max, N) | 1;
-  Scratch<T> PL(xp_max * cp_max * N), PR((xp_max + Dp - 1) * cp_max * N), TB(Dp * tbp * N);
-  const T scale = T(1) / T(cg);
-  const T* lrow[N];
-  const T* rrow[N];
-  T* orow[N];
+  constexpr int N = V::N;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane.
+  const int64_t tmin = -(N - 1), ntiles = ceil_div(D + N - 1, Tiles::fwd_tt);
+  const int64_t TT = round_up(ceil_div(D + N - 1, ntiles), 4), nt = ntiles * TT;
+  const FwdTileFn<T> tile = pick_fwd_tile<T>(TT);
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
+  // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
+  const int64_t jlo = -(tmin + nt - 1);
+  const int64_t lp = odd_pitch<T>(xp_max, N), rp = odd_pitch<T>(xp_max + N - 1 - jlo, N);
+  Carver<T> cv;
+  const int64_t o_ls = cv.take(cg * lp), o_rs = cv.take(cg * rp), o_sb = cv.take(nt * N);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const LS = buf + o_ls;
+  T* const RS = buf + o_rs;
+  T* const SB = buf + o_sb;
+  const typename V::I out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
+  const typename V::R scale = V::set1(T(1) / T(cg));
+  RowPrefetch<T> pf;
   for (int64_t item = begin; item < end; ++item) {
-    const int64_t ch = item % plan.nch, rb = (item / plan.nch) % plan.nrb;
-    const int64_t g = item / (plan.nch * plan.nrb);
-    const int64_t nr = row_pointers<T>(s, N, rb, p.left, s.C, g * cg, lrow);
-    row_pointers<T>(s, N, rb, p.right, s.C, g * cg, rrow);
-    row_pointers<T>(s, N, rb, p.out, s.G * D, g * D, orow);
-    const int64_t X0 = ch * plan.xc, X1 = min64(W, X0 + plan.xc);
-    for (int64_t r = 0; r < S && X0 + r < X1; ++r) {
-      const int64_t xb = X0 + r, Xn = ceil_div(X1 - xb, S), Xp = round_up(Xn, TX);
-      const int64_t rpos0 = xb - s.min_disp - S * (Dp - 1);  // right position of PR column 0
-      for (int64_t c0 = 0; c0 < cg;) {
-        const int64_t KC = block_kc(cg - c0), kcv = min64(KC, cg - c0), CPn = col_pitch(KC) * N;
-        for (int64_t c = 0; c < KC; ++c) {
-          if (c < kcv) {
-            const int64_t pf = c0 + c + 1 < cg ? HW : 0;
-            ES_PROF(0, pack(lrow, nr, (c0 + c) * HW, xb, S, 0, W, Xp, PL.ptr + c * N, CPn, pf));
-            ES_PROF(1, pack(rrow, nr, (c0 + c) * HW, rpos0, S, 0, W, Xp + Dp - 1, PR.ptr + c * N,
-                            CPn, pf));
-          } else {
-            for (int64_t q = 0; q < Xp; ++q) V::store(PL.ptr + q * CPn + c * N, V::zero());
-            for (int64_t q = 0; q < Xp + Dp - 1; ++q)
-              V::store(PR.ptr + q * CPn + c * N, V::zero());
-          }
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    pf.reset(s, 0, 0);
+    if (item + 1 < end && S == 1) {
+      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
+      const int64_t g1 = (item + 1) / (s.H * s.B);
+      pf.reset(s, b1, y1);
+      pf.add(p.left, s.C, g1 * cg, cg);
+      pf.add(p.right, s.C, g1 * cg, cg);
+    }
+    const int64_t pf_step = ceil_div(pf.total(), ceil_div(W, N));
+    for (int64_t r = 0; r < S && r < W; ++r) {
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
+      const int64_t jb = r - s.min_disp;  // right position of class column j' = 0
+      ES_PROF(0, for (int64_t c = 0; c < cg; ++c) {
+        stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xp, LS + c * lp);
+        stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
+                  Xp + N - 1 - jlo, RS + c * rp);
+      });
+      for (int64_t x0 = 0; x0 < Xp; x0 += N) {
+        pf.step(s, pf_step);
+        for (int64_t it = 0; it < ntiles; ++it) {
+          const int64_t t0 = tmin + it * TT;
+          // Skip a tile whose right columns j' = x0 - t0 - i all lie off the row.
+          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1), jlast = jb + S * (x0 - t0);
+          if (jlast < 0 || jfirst >= W) continue;
+          ES_PROF(1, tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, SB + it * TT * N));
         }
-        const bool first = c0 == 0;
-        ES_PROF(2, switch (KC) {
-          case 32: fwd_block<T, 32>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
-          case 16: fwd_block<T, 16>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
-          case 8: fwd_block<T, 8>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
-          default: fwd_block<T, 4>(PL.ptr, PR.ptr, TB.ptr, tbp, Xp, Dp, first, rpos0, S, W); break;
+        const int nx = static_cast<int>(min64(N, Xn - x0));
+        ES_PROF(2, for (int64_t k = 0; k < D; ++k) {
+          // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k).
+          const int64_t j0 = jb + S * (x0 - k);
+          const int a = static_cast<int>(clamp64(ceil_div_s(-j0, S), 0, nx));
+          const int e = static_cast<int>(clamp64(ceil_div_s(W - j0, S), a, nx));
+          typename V::R v = V::zero();
+          if (a < e) {
+            // Tiles skipped above hold only lanes outside [a, e).
+            v = V::mul(V::gather(SB + (k - tmin) * N, out_idx, a, e), scale);
+          }
+          T* orow = plane_row(p.out, s, s.G * D, b, g * D + k, y);
+          store_lanes(orow, r + S * x0, S, v, nx);
         });
-        c0 += kcv;
-      }
-      // out[k][x] for x in the chunk; 0 where x - d_k falls outside [0, W).
-      for (int64_t k = 0; k < D; ++k) {
-        const int64_t d = s.min_disp + k * S;
-        ES_PROF(3, unpack(TB.ptr + k * tbp * N, Xn, scale, orow, nr, k * HW, xb, S, max64(0, d),
-                          min64(W, W + d)));
       }
     }
   }
@@ -375,198 +333,183 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
 }
 
 // ---------------------------------------------------------------------------
-// Backward. grad_left[x][c] = sum_k G[x][k] * R[x - d_k][c] and
-// grad_right[j][c] = sum_k G[j + d_k][k] * L[j + d_k][c] share one kernel: a tile
-// of TX positions x0 + i by TC channels runs over the window columns m of the
-// band, m in [0, D + TX - 1); tile row i pairs column m with displacement
-//   DIR < 0 (grad_left):  k = m + i - (TX - 1), column x0 + TX - 1 + D - 1 - m;
-//   DIR > 0 (grad_right): k = m - i,            column x0 + m.
-// Gp[q][k] (pitch gp vectors) is the packed gradient, W[col][c] (pitch KC + 1) the
-// packed window (window column col is position wpos0 + S * col); the sums go to
-// OUT[c][q] (pitch outp vectors). Columns off the row contribute 0 (Gp is 0 for
-// those pairs) and are skipped.
-template <class T, int KC, int DIR>
-struct BwdTile {
+// Backward. One tile: TC channel accumulators over nt band steps; step u reads
+// the diagonal vector gd[u] and broadcasts col + u * colstep + c; only lanes
+// [lane_lo(u), lane_hi(u)) take part (the band ends).
+template <class T, int TC>
+void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const int8_t* lanes,
+              const T* col, int64_t colstep, typename simd_isa::Vec<T>::R* out) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
-  static constexpr int N = V::N, TX = Tiles::bwd_tx, TC = Tiles::bwd_tc;
-  static constexpr int64_t CPn = (KC + 1) * N;
-  // Row i of the tile pairs window column m with displacement m + off(i).
-  static constexpr int64_t off(int i) { return DIR < 0 ? i - (TX - 1) : -i; }
-
-  R acc[TX][TC];
-  const T* Gp;
-  int64_t gp, x0;
-
-  // One band column for rows [LO, HI) (the rows whose displacement is valid).
-  template <int LO, int HI>
-  void step(const T* cp, int64_t m) {
-    R cv[TC];
-    for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
-    for (int i = LO; i < HI; ++i) {
-      const R g = V::load(Gp + ((x0 + i) * gp + m + off(i)) * N);
-      for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(g, cv[c], acc[i][c]);
-    }
-  }
-  // The ramps at the band ends, where only some rows are valid; u = m
-  // (ramp in, m < TX - 1) or m - D (ramp out, 0 <= u < TX - 1).
-  template <int U = 0>
-  void ramp_in(const T* cp, int64_t m) {
-    if constexpr (U < TX - 1) {
-      if (m != U) return ramp_in<U + 1>(cp, m);
-      if constexpr (DIR < 0) step<TX - 1 - U, TX>(cp, m); else step<0, U + 1>(cp, m);
-    }
-  }
-  template <int U = 0>
-  void ramp_out(const T* cp, int64_t m, int64_t u) {
-    if constexpr (U < TX - 1) {
-      if (u != U) return ramp_out<U + 1>(cp, m, u);
-      if constexpr (DIR < 0) step<0, TX - 1 - U>(cp, m); else step<U + 1, TX>(cp, m);
-    }
-  }
-  // Both ends at once (D < TX - 1): test every row.
-  void checked(const T* cp, int64_t m, int64_t D) {
-    R cv[TC];
-    for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
-    for (int i = 0; i < TX; ++i) {
-      const int64_t k = m + off(i);
-      if (k < 0 || k >= D) continue;
-      const R g = V::load(Gp + ((x0 + i) * gp + k) * N);
-      for (int c = 0; c < TC; ++c) acc[i][c] = V::fmadd(g, cv[c], acc[i][c]);
-    }
-  }
-};
-
-template <class T, int KC, int DIR>
-void bwd_tiles(const T* Gp, int64_t gp, const T* Wn, int64_t x0, int64_t D, T* out, int64_t outp,
-               int64_t wpos0, int64_t S, int64_t W) {
-  using Tile = BwdTile<T, KC, DIR>;
-  using V = typename Tile::V;
-  using R = typename Tile::R;
-  constexpr int N = Tile::N, TX = Tile::TX, TC = Tile::TC;
-  constexpr int64_t CPn = Tile::CPn;
-  // Columns on the row: position wpos0 + S * col(m) in [0, W).
-  const int64_t c_at0 = DIR < 0 ? x0 + TX - 1 + D - 1 : x0;  // col(0); col(m) = c_at0 + DIR * m
-  auto on_row = [&](int64_t m) {
-    const int64_t pos = wpos0 + S * (c_at0 + DIR * m);
-    return pos >= 0 && pos < W;
+  constexpr int N = V::N;
+  R acc[TC];
+#pragma GCC unroll 32
+  for (int c = 0; c < TC; ++c) acc[c] = V::zero();
+  auto edge = [&](int64_t u) {
+    const R g = V::load(gd + u * N);
+    const T* cp = col + u * colstep;
+    const int lo = lanes[2 * u], hi = lanes[2 * u + 1];
+#pragma GCC unroll 32
+    for (int c = 0; c < TC; ++c) acc[c] = V::fmadd_range(g, V::bcast(cp + c), acc[c], lo, hi);
   };
-  int64_t ma = 0, mb = D + TX - 1;
-  while (ma < mb && !on_row(ma)) ++ma;
-  while (mb > ma && !on_row(mb - 1)) --mb;
-  const int64_t s0 = max64(TX - 1, ma), s1 = min64(D, mb);  // [s0, s1): every row valid
-  Tile t;
-  t.Gp = Gp, t.gp = gp, t.x0 = x0;
-  for (int64_t ct = 0; ct < KC / TC; ++ct) {
-    for (int i = 0; i < TX; ++i)
-      for (int c = 0; c < TC; ++c) t.acc[i][c] = V::zero();
-    const T* col0 = Wn + (ct * TC + c_at0 * (KC + 1)) * N;  // column of m = 0
-    int64_t m = ma;
-    if (s1 < s0) {
-      for (; m < mb; ++m) t.checked(col0 + DIR * m * CPn, m, D);
-    } else {
-      for (; m < s0; ++m) t.ramp_in(col0 + DIR * m * CPn, m);
-      const T* g[TX];
-      for (int i = 0; i < TX; ++i) g[i] = Gp + ((x0 + i) * gp + s0 + Tile::off(i)) * N;
-      const T* cp = col0 + DIR * s0 * CPn;
-      for (; m < s1; ++m) {
-        R cv[TC];
-        for (int c = 0; c < TC; ++c) cv[c] = V::load(cp + c * N);
-        for (int i = 0; i < TX; ++i) {
-          const R gv = V::load(g[i]);
-          g[i] += N;
-          for (int c = 0; c < TC; ++c) t.acc[i][c] = V::fmadd(gv, cv[c], t.acc[i][c]);
-        }
-        cp += DIR * CPn;
-      }
-      for (; m < mb; ++m) t.ramp_out(col0 + DIR * m * CPn, m, m - D);
-    }
-    for (int c = 0; c < TC; ++c)
-      for (int i = 0; i < TX; ++i) V::store(out + ((ct * TC + c) * outp + x0 + i) * N, t.acc[i][c]);
+  int64_t u = 0;
+  for (; u < full_lo; ++u) edge(u);
+  const T* cp = col + u * colstep;
+  for (; u < full_hi; ++u) {
+    const R g = V::load(gd + u * N);
+#pragma GCC unroll 32
+    for (int c = 0; c < TC; ++c) acc[c] = V::fmadd(g, V::bcast(cp + c), acc[c]);
+    cp += colstep;
   }
+  for (; u < nt; ++u) edge(u);
+#pragma GCC unroll 32
+  for (int c = 0; c < TC; ++c) out[c] = acc[c];
 }
 
-// Window geometry of one backward block: column col is position wpos0 + S * col.
-struct Band {
-  int64_t Xp, D, wpos0, S, W;
-};
+template <class T>
+using BwdTileFn = void (*)(const T*, int64_t, int64_t, int64_t, const int8_t*, const T*, int64_t,
+                           typename simd_isa::Vec<T>::R*);
 
-template <class T, int KC, int DIR>
-void bwd_block(const T* Gp, int64_t gp, const T* Wn, const Band& b, T* out, int64_t outp) {
-  for (int64_t x0 = 0; x0 < b.Xp; x0 += Tiles::bwd_tx)
-    bwd_tiles<T, KC, DIR>(Gp, gp, Wn, x0, b.D, out, outp, b.wpos0, b.S, b.W);
+template <class T, int TC>
+BwdTileFn<T> bwd_tile_for() {
+  if constexpr (TC <= Tiles::bwd_tc) return &bwd_tile<T, TC>;
+  return nullptr;
 }
 
-template <class T, int DIR>
-void bwd_dispatch(int64_t KC, const T* Gp, int64_t gp, const T* Wn, const Band& b, T* out,
-                  int64_t outp) {
-  switch (KC) {
-    case 32: bwd_block<T, 32, DIR>(Gp, gp, Wn, b, out, outp); break;
-    case 16: bwd_block<T, 16, DIR>(Gp, gp, Wn, b, out, outp); break;
-    case 8: bwd_block<T, 8, DIR>(Gp, gp, Wn, b, out, outp); break;
-    default: bwd_block<T, 4, DIR>(Gp, gp, Wn, b, out, outp); break;
-  }
+// Channel tiles: as many of the widest as fit, the rest rounded up to a third of it.
+constexpr int64_t kTcUnit = Tiles::bwd_tc / 3;
+template <class T>
+BwdTileFn<T> pick_bwd_tile(int64_t tc) {
+  if (tc == kTcUnit) return bwd_tile_for<T, kTcUnit>();
+  if (tc == 2 * kTcUnit) return bwd_tile_for<T, 2 * kTcUnit>();
+  return bwd_tile_for<T, 3 * kTcUnit>();
 }
 
 template <class T>
 void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   using V = simd_isa::Vec<T>;
-  constexpr int N = V::N, TX = Tiles::bwd_tx;
-  const Plan plan = backward_plan<T>(s, 2);
-  const int64_t cg = s.C / s.G, HW = s.H * s.W, W = s.W, S = s.stride, D = s.D;
-  const int64_t xn_max = ceil_div(plan.xc, S), xp_max = round_up(xn_max, TX);
-  const int64_t kc_max = block_kc(cg), cp_max = col_pitch(kc_max);
-  const int64_t gp = D | 1, outp = round_up(xp_max, N) | 1;
-  Scratch<T> GP(xp_max * gp * N), WIN((xp_max + D - 1) * cp_max * N), OUT(kc_max * outp * N);
-  const T scale = T(1) / T(cg);
-  const T* grow[N];
-  const T* wrow[N];
-  T* orow[N];
+  using R = typename V::R;
+  constexpr int N = V::N;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const int64_t cpd = round_up(cg, max64(N, kTcUnit));  // channel pitch of the transposed copies
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
+  // x' window of the gradient and left copies: [min(0, j'lo), max(xp, j'lo + jp + D + N)),
+  // with j'lo in (-(|min| / S) - 1, |min| / S + 1); bounded by this width:
+  const int64_t span_max = xp_max + 2 * (ceil_div(s.min_disp < 0 ? -s.min_disp : s.min_disp, S) + N) +
+                           D + 2 * N;
+  const int64_t gpitch = odd_pitch<T>(span_max, N), ng = D + N - 1;
+  Carver<T> cv;
+  const int64_t o_g = cv.take((D + 2 * N) * gpitch), o_lt = cv.take(span_max * cpd);
+  const int64_t o_rt = cv.take((xp_max + N - 1 + D) * cpd), o_gd = cv.take(ng * N);
+  const int64_t o_acc = cv.take(Tiles::bwd_tc * N), o_ln = cv.take(ng * 2);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const G1 = buf + o_g;  // G'[k + N][x' - wlo], rows -N..-1 and D..D+N-1 are 0
+  T* const LT = buf + o_lt;
+  T* const RT = buf + o_rt;
+  T* const GD = buf + o_gd;
+  R* const ACC = reinterpret_cast<R*>(buf + o_acc);
+  int8_t* const lanes = reinterpret_cast<int8_t*>(buf + o_ln);
+  const R scale = V::set1(T(1) / T(cg));
+  const T* crow[N];
+  RowPrefetch<T> pf;
   for (int64_t item = begin; item < end; ++item) {
-    const int64_t ch = item % plan.nch, rb = (item / plan.nch) % plan.nrb;
-    const int64_t g = (item / (plan.nch * plan.nrb)) % s.G;
-    const bool left = item / (plan.nch * plan.nrb * s.G) == 0;
-    T* grad = left ? p.grad_left : p.grad_right;
-    if (grad == nullptr) continue;
-    const int64_t nr = row_pointers<T>(s, N, rb, p.grad_out, s.G * D, g * D, grow);
-    row_pointers<T>(s, N, rb, left ? p.right : p.left, s.C, g * cg, wrow);
-    row_pointers<T>(s, N, rb, grad, s.C, g * cg, orow);
-    const int64_t X0 = ch * plan.xc, X1 = min64(W, X0 + plan.xc);
-    for (int64_t r = 0; r < S && X0 + r < X1; ++r) {
-      const int64_t xb = X0 + r, Xn = ceil_div(X1 - xb, S), Xp = round_up(Xn, TX);
-      // Packed gradient, [q][k]: grad_left reads G[k][xb + S q] (0 where the pair
-      // (x, x - d_k) is off the row); grad_right reads G[k][xb + min + S (q + k)].
-      for (int64_t k = 0; k < D; ++k) {
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    pf.reset(s, 0, 0);
+    if (item + 1 < end && S == 1) {
+      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
+      const int64_t g1 = (item + 1) / (s.H * s.B);
+      pf.reset(s, b1, y1);
+      pf.add(p.grad_out, s.G * D, g1 * D, D);
+      if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
+      if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
+    }
+    const int64_t pf_step =
+        ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)));
+    for (int64_t r = 0; r < S && r < W; ++r) {
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
+      const int64_t jb = r - s.min_disp;  // position of class column j' = 0 (right / grad_right)
+      // grad_right outputs: j' in [jl, jh) (positions jb + S j' on the row).
+      const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
+      const int64_t Jp = round_up(max64(jh - jl, 0), N);
+      const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
+      const int64_t rlo = -(D - 1);  // right columns j' in [rlo, Xp + N - 1)
+      // Gradient rows, 0 where the pair (x, x - d_k) is off the row.
+      std::memset(G1, 0, size_t(N * gpitch) * sizeof(T));
+      std::memset(G1 + (D + N) * gpitch, 0, size_t(N * gpitch) * sizeof(T));
+      ES_PROF(4, for (int64_t k = 0; k < D; ++k) {
         const int64_t d = s.min_disp + k * S;
-        const int64_t pf = k + 1 < D ? HW : 0;
-        if (left)
-          ES_PROF(4, pack(grow, nr, k * HW, xb, S, max64(0, d), min64(W, W + d), Xp,
-                          GP.ptr + k * N, gp * N, pf));
-        else
-          ES_PROF(4, pack(grow, nr, k * HW, xb + s.min_disp + S * k, S, 0, W, Xp,
-                          GP.ptr + k * N, gp * N, pf + (pf ? S : 0)));
-      }
-      // Window columns: grad_left right[xb - min + S (col - (D - 1))], grad_right left[xb + min + S col].
-      const int64_t wpos0 = left ? xb - s.min_disp - S * (D - 1) : xb + s.min_disp;
-      for (int64_t c0 = 0; c0 < cg;) {
-        const int64_t KC = block_kc(cg - c0), kcv = min64(KC, cg - c0), CPn = col_pitch(KC) * N;
-        for (int64_t c = 0; c < KC; ++c) {
-          if (c < kcv) {
-            const int64_t pf = c0 + c + 1 < cg ? HW : 0;
-            ES_PROF(5, pack(wrow, nr, (c0 + c) * HW, wpos0, S, 0, W, Xp + D - 1, WIN.ptr + c * N,
-                            CPn, pf));
-          } else {
-            for (int64_t q = 0; q < Xp + D - 1; ++q) V::store(WIN.ptr + q * CPn + c * N, V::zero());
+        stage_row(plane_row(p.grad_out, s, s.G * D, b, g * D + k, y), r + S * wlo, S,
+                  max64(0, d), min64(W, W + d), whi - wlo, G1 + (k + N) * gpitch);
+      });
+      auto stage_t = [&](const T* src, int64_t pos0, int64_t n, T* dst) {
+        for (int64_t c0 = 0; c0 < cg; c0 += N) {
+          const int64_t nr = min64(N, cg - c0);
+          for (int64_t l = 0; l < nr; ++l) crow[l] = plane_row(src, s, s.C, b, g * cg + c0 + l, y);
+          pack(crow, nr, pos0, S, 0, W, n, dst + c0, cpd);
+        }
+      };
+      if (p.grad_left) {
+        ES_PROF(5, stage_t(p.right, jb + S * rlo, Xp + N - 1 - rlo, RT));
+        // Diagonal t in [-(N-1), D-1]: lane l <-> k = l + t (valid lanes [max(0,-t), min(N, D-t))).
+        int64_t full_lo = ng, full_hi = ng;
+        for (int64_t u = 0; u < ng; ++u) {
+          const int64_t t = u - (N - 1);
+          lanes[2 * u] = static_cast<int8_t>(max64(0, -t));
+          lanes[2 * u + 1] = static_cast<int8_t>(min64(N, D - t));
+          const bool full = t >= 0 && D - t >= N;
+          if (full && full_lo == ng) full_lo = u;
+          if (full) full_hi = u + 1;
+        }
+        if (full_lo == ng) full_lo = full_hi = 0;
+        const typename V::I idx = V::index(gpitch + 1);
+        for (int64_t x0 = 0; x0 < Xp; x0 += N) {
+          pf.step(s, pf_step);
+          ES_PROF(6, for (int64_t u = 0; u < ng; ++u) {
+            const int64_t t = u - (N - 1);
+            V::store(GD + u * N, V::gather(G1 + (t + N) * gpitch + (x0 - wlo), idx, 0, N));
+          });
+          const int nx = static_cast<int>(min64(N, Xn - x0));
+          // Broadcast right column j' = x0 - t, t = u - (N - 1): decreasing with u.
+          const T* col = RT + (x0 + N - 1 - rlo) * cpd;
+          for (int64_t c0 = 0; c0 < cg;) {
+            const int64_t tc = cg - c0 >= Tiles::bwd_tc ? Tiles::bwd_tc : round_up(cg - c0, kTcUnit);
+            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC));
+            ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
+              store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * x0, S,
+                          V::mul(ACC[c], scale), nx));
+            c0 += tc;
           }
         }
-        const Band band{Xp, D, wpos0, S, W};
-        if (left)
-          ES_PROF(6, bwd_dispatch<T, -1>(KC, GP.ptr, gp, WIN.ptr, band, OUT.ptr, outp));
-        else
-          ES_PROF(6, bwd_dispatch<T, 1>(KC, GP.ptr, gp, WIN.ptr, band, OUT.ptr, outp));
-        for (int64_t c = 0; c < kcv; ++c)
-          ES_PROF(7, unpack(OUT.ptr + c * outp * N, Xn, scale, orow, nr, (c0 + c) * HW, xb, S, 0, W));
-        c0 += kcv;
+      }
+      if (p.grad_right && jh > jl) {
+        ES_PROF(5, stage_t(p.left, r + S * wlo, whi - wlo, LT));
+        // Step t in [0, D + N - 1): left column x' = j0 + t, lane l <-> k = t - l
+        // (valid lanes [max(0, t - D + 1), min(N, t + 1))).
+        int64_t full_lo = ng, full_hi = ng;
+        for (int64_t t = 0; t < ng; ++t) {
+          lanes[2 * t] = static_cast<int8_t>(max64(0, t - D + 1));
+          lanes[2 * t + 1] = static_cast<int8_t>(min64(N, t + 1));
+          const bool full = t - D + 1 <= 0 && t + 1 >= N;
+          if (full && full_lo == ng) full_lo = t;
+          if (full) full_hi = t + 1;
+        }
+        if (full_lo == ng) full_lo = full_hi = 0;
+        const typename V::I idx = V::index(-gpitch);
+        for (int64_t j0 = jl; j0 < jh; j0 += N) {
+          pf.step(s, pf_step);
+          ES_PROF(6, for (int64_t t = 0; t < ng; ++t)
+            V::store(GD + t * N, V::gather(G1 + (t + N) * gpitch + (j0 + t - wlo), idx, 0, N)));
+          const int nj = static_cast<int>(min64(N, jh - j0));
+          const T* col = LT + (j0 - wlo) * cpd;
+          for (int64_t c0 = 0; c0 < cg;) {
+            const int64_t tc = cg - c0 >= Tiles::bwd_tc ? Tiles::bwd_tc : round_up(cg - c0, kTcUnit);
+            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC));
+            ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
+              store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * j0, S,
+                          V::mul(ACC[c], scale), nj));
+            c0 += tc;
+          }
+        }
       }
     }
   }
@@ -576,7 +519,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
 }  // namespace
 
 extern const Kernels kernels = {
-    forward_items, backward_items, forward<float>, forward<double>, backward<float>, backward<double>,
+    row_items, row_items, forward<float>, forward<double>, backward<float>, backward<double>,
 };
 
 }  // namespace ES_ISA_NS

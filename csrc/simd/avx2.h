@@ -13,14 +13,24 @@ namespace {
 
 // 16 ymm registers: 12 accumulators per tile.
 struct Tiles {
-  static constexpr int fwd_tx = 3;
-  static constexpr int fwd_td = 4;
-  static constexpr int bwd_tx = 6;
-  static constexpr int bwd_tc = 2;
-  static constexpr int64_t cache_budget = 512 * 1024;
+  static constexpr int fwd_tt = 12;
+  static constexpr int bwd_tc = 12;
 };
 
 inline void stream_fence() { _mm_sfence(); }
+
+// All-ones in the 32-bit lanes l in [lo, hi) of 8.
+inline __m256i lane_mask8(int lo, int hi) {
+  const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+  return _mm256_and_si256(_mm256_cmpgt_epi32(idx, _mm256_set1_epi32(lo - 1)),
+                          _mm256_cmpgt_epi32(_mm256_set1_epi32(hi), idx));
+}
+// All-ones in the 64-bit lanes l in [lo, hi) of 4.
+inline __m256i lane_mask4(int lo, int hi) {
+  const __m256i idx = _mm256_setr_epi64x(0, 1, 2, 3);
+  return _mm256_and_si256(_mm256_cmpgt_epi64(idx, _mm256_set1_epi64x(lo - 1)),
+                          _mm256_cmpgt_epi64(_mm256_set1_epi64x(hi), idx));
+}
 
 template <class T>
 struct Vec;
@@ -51,11 +61,19 @@ struct Vec<float> {
     _mm256_store_ps(t, v);
     for (int l = lo; l < hi; ++l) base[first + l] = t[l];
   }
-  static R keep(R v, int lo, int hi) {
-    const __m256i idx = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    const __m256i in = _mm256_and_si256(_mm256_cmpgt_epi32(idx, _mm256_set1_epi32(lo - 1)),
-                                        _mm256_cmpgt_epi32(_mm256_set1_epi32(hi), idx));
-    return _mm256_and_ps(v, _mm256_castsi256_ps(in));
+  static R keep(R v, int lo, int hi) { return _mm256_and_ps(v, _mm256_castsi256_ps(lane_mask8(lo, hi))); }
+  static R bcast(const float* p) { return _mm256_broadcast_ss(p); }
+  static R fmadd_range(R a, R b, R c, int lo, int hi) {
+    return _mm256_blendv_ps(c, _mm256_fmadd_ps(a, b, c), _mm256_castsi256_ps(lane_mask8(lo, hi)));
+  }
+  using I = __m256i;
+  static I index(int64_t stride) {
+    return _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                              _mm256_set1_epi32(static_cast<int>(stride)));
+  }
+  static R gather(const float* base, I idx, int lo, int hi) {
+    return _mm256_mask_i32gather_ps(_mm256_setzero_ps(), base, idx,
+                                    _mm256_castsi256_ps(lane_mask8(lo, hi)), 4);
   }
   static void transpose(R* r) {
     R t[8], u[8];
@@ -101,11 +119,18 @@ struct Vec<double> {
     _mm256_store_pd(t, v);
     for (int l = lo; l < hi; ++l) base[first + l] = t[l];
   }
-  static R keep(R v, int lo, int hi) {
-    const __m256i idx = _mm256_setr_epi64x(0, 1, 2, 3);
-    const __m256i in = _mm256_and_si256(_mm256_cmpgt_epi64(idx, _mm256_set1_epi64x(lo - 1)),
-                                        _mm256_cmpgt_epi64(_mm256_set1_epi64x(hi), idx));
-    return _mm256_and_pd(v, _mm256_castsi256_pd(in));
+  static R keep(R v, int lo, int hi) { return _mm256_and_pd(v, _mm256_castsi256_pd(lane_mask4(lo, hi))); }
+  static R bcast(const double* p) { return _mm256_broadcast_sd(p); }
+  static R fmadd_range(R a, R b, R c, int lo, int hi) {
+    return _mm256_blendv_pd(c, _mm256_fmadd_pd(a, b, c), _mm256_castsi256_pd(lane_mask4(lo, hi)));
+  }
+  using I = __m128i;
+  static I index(int64_t stride) {
+    return _mm_mullo_epi32(_mm_setr_epi32(0, 1, 2, 3), _mm_set1_epi32(static_cast<int>(stride)));
+  }
+  static R gather(const double* base, I idx, int lo, int hi) {
+    return _mm256_mask_i32gather_pd(_mm256_setzero_pd(), base, idx,
+                                    _mm256_castsi256_pd(lane_mask4(lo, hi)), 8);
   }
   static void transpose(R* r) {
     const R t0 = _mm256_unpacklo_pd(r[0], r[1]), t1 = _mm256_unpackhi_pd(r[0], r[1]);

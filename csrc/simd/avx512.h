@@ -13,17 +13,10 @@ namespace simd {
 namespace avx512 {
 namespace {
 
-// Register-blocking of the correlation kernels (32 zmm registers).
+// Register blocking of the correlation kernels (32 zmm registers).
 struct Tiles {
-  static constexpr int fwd_tx = 4;   // x positions per forward tile
-  static constexpr int fwd_td = 6;   // displacements per forward tile (24 accumulators)
-  static constexpr int bwd_tx = 6;   // x positions per backward tile
-  static constexpr int bwd_tc = 4;   // channels per backward tile (24 accumulators)
-#ifdef ES_BUDGET_KB
-  static constexpr int64_t cache_budget = ES_BUDGET_KB * 1024;
-#else
-  static constexpr int64_t cache_budget = 1800 * 1024;  // bytes of packed data kept in L2
-#endif
+  static constexpr int fwd_tt = 28;  // most diagonals per forward tile (accumulators)
+  static constexpr int bwd_tc = 24;  // most channels per backward tile (accumulators)
 };
 
 inline __mmask16 lane_mask16(int lo, int hi) {
@@ -60,6 +53,20 @@ struct Vec<float> {
     _mm512_mask_storeu_ps(base + first, lane_mask16(lo, hi), v);
   }
   static R keep(R v, int lo, int hi) { return _mm512_maskz_mov_ps(lane_mask16(lo, hi), v); }
+  static R bcast(const float* p) { return _mm512_set1_ps(*p); }
+  // a * b + c in lanes [lo, hi), c elsewhere (no 0 * inf from lanes that must not count).
+  static R fmadd_range(R a, R b, R c, int lo, int hi) {
+    return _mm512_mask3_fmadd_ps(a, b, c, lane_mask16(lo, hi));
+  }
+  // Gathers: lane l reads base[l * stride] (int32 offsets), lanes outside [lo, hi) are 0.
+  using I = __m512i;
+  static I index(int64_t stride) {
+    return _mm512_mullo_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15),
+                              _mm512_set1_epi32(static_cast<int>(stride)));
+  }
+  static R gather(const float* base, I idx, int lo, int hi) {
+    return _mm512_mask_i32gather_ps(_mm512_setzero_ps(), lane_mask16(lo, hi), idx, base, 4);
+  }
   // In-place 16 x 16 transpose: r[i] lane j -> r[j] lane i.
   static void transpose(R* r) {
     R t[16];
@@ -112,6 +119,19 @@ struct Vec<double> {
   }
   static R keep(R v, int lo, int hi) {
     return _mm512_maskz_mov_pd(static_cast<__mmask8>(lane_mask16(lo, hi)), v);
+  }
+  static R bcast(const double* p) { return _mm512_set1_pd(*p); }
+  static R fmadd_range(R a, R b, R c, int lo, int hi) {
+    return _mm512_mask3_fmadd_pd(a, b, c, static_cast<__mmask8>(lane_mask16(lo, hi)));
+  }
+  using I = __m256i;
+  static I index(int64_t stride) {
+    return _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+                              _mm256_set1_epi32(static_cast<int>(stride)));
+  }
+  static R gather(const double* base, I idx, int lo, int hi) {
+    return _mm512_mask_i32gather_pd(_mm512_setzero_pd(), static_cast<__mmask8>(lane_mask16(lo, hi)),
+                                    idx, base, 8);
   }
   static void transpose(R* r) {
     R t[8];

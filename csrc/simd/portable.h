@@ -11,11 +11,8 @@ namespace portable {
 namespace {
 
 struct Tiles {
-  static constexpr int fwd_tx = 3;
-  static constexpr int fwd_td = 4;
-  static constexpr int bwd_tx = 6;
-  static constexpr int bwd_tc = 2;
-  static constexpr int64_t cache_budget = 512 * 1024;
+  static constexpr int fwd_tt = 12;
+  static constexpr int bwd_tc = 12;
 };
 
 inline void stream_fence() {}
@@ -49,6 +46,21 @@ struct Vec {
   static R keep(R v, int lo, int hi) {
     for (int l = 0; l < N; ++l)
       if (l < lo || l >= hi) v[l] = T(0);
+    return v;
+  }
+  static R bcast(const T* p) { return set1(*p); }
+  static R fmadd_range(R a, R b, R c, int lo, int hi) {
+    const R f = a * b + c;
+    for (int l = lo; l < hi; ++l) c[l] = f[l];
+    return c;
+  }
+  struct I {
+    int64_t stride;
+  };
+  static I index(int64_t stride) { return I{stride}; }
+  static R gather(const T* base, I idx, int lo, int hi) {
+    R v{};
+    for (int l = lo; l < hi; ++l) v[l] = base[l * idx.stride];
     return v;
   }
   static void transpose(R* r) {
