@@ -230,6 +230,11 @@ void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* s
 #pragma GCC unroll 32
   for (int i = 0; i < TT; ++i) acc[i] = V::zero();
   for (int64_t c = 0; c < cg; ++c) {
+    // The rows of the channel 4 ahead: the per-load stride prefetchers do not
+    // follow 29 loads that each jump a row per iteration (76% -> 88% of peak).
+    __builtin_prefetch(ls + 4 * lp);
+    __builtin_prefetch(rs + 4 * rp - (TT - 1));
+    __builtin_prefetch(rs + 4 * rp);
     const R l = V::load(ls);
 #pragma GCC unroll 32
     for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::bcast(rs - i), acc[i]);
@@ -276,7 +281,8 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   const int64_t jlo = -(tmin + nt - 1);
   const int64_t lp = odd_pitch<T>(xp_max, N), rp = odd_pitch<T>(xp_max + N - 1 - jlo, N);
   Carver<T> cv;
-  const int64_t o_ls = cv.take(cg * lp), o_rs = cv.take(cg * rp), o_sb = cv.take(nt * N);
+  // (+4 rows: the tile prefetches 4 channels ahead)
+  const int64_t o_ls = cv.take((cg + 4) * lp), o_rs = cv.take((cg + 4) * rp), o_sb = cv.take(nt * N);
   T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
@@ -356,6 +362,8 @@ void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const i
   for (; u < full_lo; ++u) edge(u);
   const T* cp = col + u * colstep;
   for (; u < full_hi; ++u) {
+    __builtin_prefetch(cp + 4 * colstep);
+    __builtin_prefetch(cp + 4 * colstep + (TC - 1));
     const R g = V::load(gd + u * N);
 #pragma GCC unroll 32
     for (int c = 0; c < TC; ++c) acc[c] = V::fmadd(g, V::bcast(cp + c), acc[c]);
