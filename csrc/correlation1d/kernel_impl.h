@@ -300,7 +300,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       pf.add(p.left, s.C, g1 * cg, cg);
       pf.add(p.right, s.C, g1 * cg, cg);
     }
-    const int64_t pf_step = ceil_div(pf.total(), ceil_div(W, N));
+    const int64_t pf_step = ceil_div(pf.total(), ceil_div(W, N) * ntiles);
     for (int64_t r = 0; r < S && r < W; ++r) {
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
       const int64_t jb = r - s.min_disp;  // right position of class column j' = 0
@@ -310,8 +310,8 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
                   Xp + N - 1 - jlo, RS + c * rp);
       });
       for (int64_t x0 = 0; x0 < Xp; x0 += N) {
-        pf.step(s, pf_step);
         for (int64_t it = 0; it < ntiles; ++it) {
+          pf.step(s, pf_step);
           const int64_t t0 = tmin + it * TT;
           // Skip a tile whose right columns j' = x0 - t0 - i all lie off the row.
           const int64_t jfirst = jb + S * (x0 - t0 - TT + 1), jlast = jb + S * (x0 - t0);
@@ -432,7 +432,8 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
       if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
     }
     const int64_t pf_step =
-        ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)));
+        ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
+                                 ceil_div(cg, Tiles::bwd_tc));
     for (int64_t r = 0; r < S && r < W; ++r) {
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
       const int64_t jb = r - s.min_disp;  // position of class column j' = 0 (right / grad_right)
@@ -471,7 +472,6 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
         if (full_lo == ng) full_lo = full_hi = 0;
         const typename V::I idx = V::index(gpitch + 1);
         for (int64_t x0 = 0; x0 < Xp; x0 += N) {
-          pf.step(s, pf_step);
           ES_PROF(6, for (int64_t u = 0; u < ng; ++u) {
             const int64_t t = u - (N - 1);
             V::store(GD + u * N, V::gather(G1 + (t + N) * gpitch + (x0 - wlo), idx, 0, N));
@@ -481,6 +481,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
           const T* col = RT + (x0 + N - 1 - rlo) * cpd;
           for (int64_t c0 = 0; c0 < cg;) {
             const int64_t tc = cg - c0 >= Tiles::bwd_tc ? Tiles::bwd_tc : round_up(cg - c0, kTcUnit);
+            pf.step(s, pf_step);
             ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC));
             ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
               store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * x0, S,
@@ -504,13 +505,13 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
         if (full_lo == ng) full_lo = full_hi = 0;
         const typename V::I idx = V::index(-gpitch);
         for (int64_t j0 = jl; j0 < jh; j0 += N) {
-          pf.step(s, pf_step);
           ES_PROF(6, for (int64_t t = 0; t < ng; ++t)
             V::store(GD + t * N, V::gather(G1 + (t + N) * gpitch + (j0 + t - wlo), idx, 0, N)));
           const int nj = static_cast<int>(min64(N, jh - j0));
           const T* col = LT + (j0 - wlo) * cpd;
           for (int64_t c0 = 0; c0 < cg;) {
             const int64_t tc = cg - c0 >= Tiles::bwd_tc ? Tiles::bwd_tc : round_up(cg - c0, kTcUnit);
+            pf.step(s, pf_step);
             ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC));
             ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
               store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * j0, S,
