@@ -1,0 +1,590 @@
+// The disparity-warp algorithm, included once per ISA by kernel_<isa>.cpp inside an
+// ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC target`. The file
+// also sets ES_WARP_SIMD (0 scalar, 2 AVX2+FMA, 3 AVX-512): g++ does not define
+// __AVX2__ / __AVX512F__ for a target pragma, so the intrinsics are chosen by hand.
+//
+// Per row (b, y) the sampling plan (two tap indices and four coefficients per x) is
+// computed once from the disparity and reused for every channel. Every pass is then a
+// gather, so each output element is written once, by one work item, in a fixed order:
+// - forward and disparity gradient: output x reads F[i0[x]] and F[i1[x]];
+// - feature gradient, a scatter along the row, becomes a gather per target t through
+//   a per-row CSR list of the (x, weight) pairs whose taps land on t (x ascending).
+// The SIMD paths cut a row into blocks of L outputs. Where all sources of a block lie
+// in a window of 2L elements (true wherever the disparity is smooth) the block costs
+// two window loads and a few two-source permutes; other blocks and the row tail run
+// scalar code that sums the same terms in the same order.
+#ifndef ES_ISA_NS
+#error "include through kernel_<isa>.cpp"
+#endif
+#ifndef ES_WARP_SIMD
+#error "kernel_<isa>.cpp must define ES_WARP_SIMD"
+#endif
+
+#include <cstdint>
+#include <cstring>
+
+#if ES_WARP_SIMD
+#include <immintrin.h>
+#endif
+
+#include "disparity_warp/kernel.h"
+
+namespace edgestereo {
+namespace disparity_warp {
+namespace ES_ISA_NS {
+namespace {
+
+// Builtins, not <cmath>: no inline function compiled for this ISA can leak into
+// another ISA's code through the linker.
+inline float floor_(float v) { return __builtin_floorf(v); }
+inline double floor_(double v) { return __builtin_floor(v); }
+
+// ---------------------------------------------------------------------------
+// The sampling plan of one row, shared by all channels. Sample x reads taps i0 and
+// i1 (x0 = floor(xs) and x0 + 1, clamped into the row) with
+//     out[x] = wa * F[i0] + wb * F[i1],    d out[x] / d disparity[x] = ga * F[i0] + gb * F[i1].
+// A tap outside the row has weight 0; a pixel that samples nothing has all four 0.
+template <class T>
+struct Plan {
+  int64_t* i0;
+  int64_t* i1;
+  T* wa;
+  T* wb;
+  T* ga;
+  T* gb;
+};
+
+template <class T>
+void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask) {
+  const int64_t W = s.W;
+  const T last = T(W - 1);
+  for (int64_t x = 0; x < W; ++x) {
+    T xs = T(x) - disp[x];
+    bool valid, slope;  // slope: the position moves with the disparity (not clamped)
+    if (s.border) {
+      // Finite positions are clamped to [0, W - 1]; clamped ones, and (as in
+      // grid_sample) the two borders themselves, pass no disparity gradient.
+      valid = __builtin_isfinite(xs);
+      slope = valid && xs > T(0) && xs < last;
+      if (valid) xs = xs < T(0) ? T(0) : (xs > last ? last : xs);
+    } else {
+      // Some tap lies inside the row iff -1 <= xs < W. Tested in floating point
+      // (false for NaN and +-inf) before anything becomes an integer.
+      valid = xs >= T(-1) && xs < T(W);
+      slope = valid;
+    }
+    if (mask) mask[x] = (valid && xs >= T(0) && xs <= last) ? T(1) : T(0);
+    if (!valid) {
+      p.i0[x] = p.i1[x] = 0;
+      p.wa[x] = p.wb[x] = p.ga[x] = p.gb[x] = T(0);
+      continue;
+    }
+    const T fl = floor_(xs);
+    const T w = xs - fl;
+    const int64_t x0 = static_cast<int64_t>(fl);  // in [-1, W - 1]
+    const bool v0 = x0 >= 0, v1 = x0 + 1 < W;
+    p.i0[x] = v0 ? x0 : 0;
+    p.i1[x] = v1 ? x0 + 1 : W - 1;
+    p.wa[x] = v0 ? T(1) - w : T(0);
+    p.wb[x] = v1 ? w : T(0);
+    // d out / d xs = F'[x0 + 1] - F'[x0] (F' zero outside), and xs = x - disparity.
+    p.ga[x] = slope && v0 ? T(1) : T(0);
+    p.gb[x] = slope && v1 ? T(-1) : T(0);
+  }
+}
+
+// The feature-gradient gather lists: targets t have entries off[t] .. off[t+1] - 1,
+// each a source x and its weight, in increasing x (taps with weight 0 are left out,
+// so whatever grad_out holds at a pixel that samples nothing stays there).
+template <class T>
+struct Csr {
+  int64_t* off;  // [W + 1]
+  int64_t* cur;  // [W], fill cursors
+  int64_t* src;  // [2W]
+  T* wt;         // [2W]
+};
+
+template <class T>
+void plan_csr(const Plan<T>& p, int64_t W, const Csr<T>& q) {
+  for (int64_t t = 0; t <= W; ++t) q.off[t] = 0;
+  for (int64_t x = 0; x < W; ++x) {
+    if (p.wa[x] != T(0)) ++q.off[p.i0[x] + 1];
+    if (p.wb[x] != T(0)) ++q.off[p.i1[x] + 1];
+  }
+  for (int64_t t = 0; t < W; ++t) {
+    q.off[t + 1] += q.off[t];
+    q.cur[t] = q.off[t];
+  }
+  for (int64_t x = 0; x < W; ++x) {
+    if (p.wa[x] != T(0)) {
+      const int64_t e = q.cur[p.i0[x]]++;
+      q.src[e] = x;
+      q.wt[e] = p.wa[x];
+    }
+    if (p.wb[x] != T(0)) {
+      const int64_t e = q.cur[p.i1[x]]++;
+      q.src[e] = x;
+      q.wt[e] = p.wb[x];
+    }
+  }
+}
+
+template <class T>
+inline void forward_range(const Plan<T>& p, const T* F, T* out, int64_t xb, int64_t xe) {
+  for (int64_t x = xb; x < xe; ++x) out[x] = p.wa[x] * F[p.i0[x]] + p.wb[x] * F[p.i1[x]];
+}
+
+template <class T>
+inline void slope_range(const Plan<T>& p, const T* F, const T* g, T* accd, int64_t xb,
+                        int64_t xe) {
+  for (int64_t x = xb; x < xe; ++x) {
+    accd[x] += g[x] * (p.ga[x] * F[p.i0[x]] + p.gb[x] * F[p.i1[x]]);
+  }
+}
+
+template <class T>
+inline void scatter_range(const Csr<T>& q, const T* g, T* gf, int64_t tb, int64_t te) {
+  for (int64_t t = tb; t < te; ++t) {
+    T acc = T(0);
+    for (int64_t e = q.off[t]; e < q.off[t + 1]; ++e) acc += q.wt[e] * g[q.src[e]];
+    gf[t] = acc;
+  }
+}
+
+// ---------------------------------------------------------------------------
+// SIMD traits: V::L lanes; a window of 2L elements is held in two registers (lo, hi)
+// and indexed with window positions stored as bytes.
+struct NoSimd {
+  static constexpr int L = 1;
+};
+
+#if ES_WARP_SIMD == 3
+struct VecF {
+  static constexpr int L = 16;
+  using T = float;
+  using V = __m512;
+  using I = __m512i;
+  static V zero() { return _mm512_setzero_ps(); }
+  static V load(const T* p) { return _mm512_loadu_ps(p); }
+  static V load_n(const T* p, int64_t n) {  // n in [1, L]; lanes >= n are 0 and not read
+    return _mm512_maskz_loadu_ps(static_cast<__mmask16>((1u << n) - 1u), p);
+  }
+  static void store(T* p, V v) { _mm512_storeu_ps(p, v); }
+  static V add(V a, V b) { return _mm512_add_ps(a, b); }
+  static V mul(V a, V b) { return _mm512_mul_ps(a, b); }
+  static V fmadd(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
+  static I idx(const uint8_t* p) {
+    return _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  }
+  static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_ps(lo, i, hi); }
+  static V perm2z(uint32_t m, V lo, I i, V hi) {
+    return _mm512_maskz_permutex2var_ps(static_cast<__mmask16>(m), lo, i, hi);
+  }
+};
+struct VecD {
+  static constexpr int L = 8;
+  using T = double;
+  using V = __m512d;
+  using I = __m512i;
+  static V zero() { return _mm512_setzero_pd(); }
+  static V load(const T* p) { return _mm512_loadu_pd(p); }
+  static V load_n(const T* p, int64_t n) {
+    return _mm512_maskz_loadu_pd(static_cast<__mmask8>((1u << n) - 1u), p);
+  }
+  static void store(T* p, V v) { _mm512_storeu_pd(p, v); }
+  static V add(V a, V b) { return _mm512_add_pd(a, b); }
+  static V mul(V a, V b) { return _mm512_mul_pd(a, b); }
+  static V fmadd(V a, V b, V c) { return _mm512_fmadd_pd(a, b, c); }
+  static I idx(const uint8_t* p) {
+    return _mm512_cvtepu8_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
+  }
+  static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_pd(lo, i, hi); }
+  static V perm2z(uint32_t m, V lo, I i, V hi) {
+    return _mm512_maskz_permutex2var_pd(static_cast<__mmask8>(m), lo, i, hi);
+  }
+};
+#elif ES_WARP_SIMD == 2
+struct VecF {
+  static constexpr int L = 8;
+  using T = float;
+  using V = __m256;
+  using I = __m256i;
+  static V zero() { return _mm256_setzero_ps(); }
+  static V load(const T* p) { return _mm256_loadu_ps(p); }
+  static V load_n(const T* p, int64_t n) {  // vmaskmov: masked lanes are not read
+    const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    return _mm256_maskload_ps(p, _mm256_cmpgt_epi32(_mm256_set1_epi32(int(n)), lanes));
+  }
+  static void store(T* p, V v) { _mm256_storeu_ps(p, v); }
+  static V add(V a, V b) { return _mm256_add_ps(a, b); }
+  static V mul(V a, V b) { return _mm256_mul_ps(a, b); }
+  static V fmadd(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
+  static I idx(const uint8_t* p) {
+    return _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
+  }
+  // Two-source permute from one-source ones: vpermps uses the low 3 index bits;
+  // bit 3 (moved to the sign bit) picks the register.
+  static V perm2(V lo, I i, V hi) {
+    return _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, i), _mm256_permutevar8x32_ps(hi, i),
+                            _mm256_castsi256_ps(_mm256_slli_epi32(i, 28)));
+  }
+  static V perm2z(uint32_t m, V lo, I i, V hi) {
+    const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    const __m256i keep =
+        _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(m)), bits), bits);
+    return _mm256_and_ps(perm2(lo, i, hi), _mm256_castsi256_ps(keep));
+  }
+};
+struct VecD {
+  static constexpr int L = 4;
+  using T = double;
+  using V = __m256d;
+  using I = __m256i;  // 8 x int32: the float-lane pair (2k, 2k + 1) of each double k
+  static V zero() { return _mm256_setzero_pd(); }
+  static V load(const T* p) { return _mm256_loadu_pd(p); }
+  static V load_n(const T* p, int64_t n) {
+    const __m256i lanes = _mm256_setr_epi64x(0, 1, 2, 3);
+    return _mm256_maskload_pd(p, _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), lanes));
+  }
+  static void store(T* p, V v) { _mm256_storeu_pd(p, v); }
+  static V add(V a, V b) { return _mm256_add_pd(a, b); }
+  static V mul(V a, V b) { return _mm256_mul_pd(a, b); }
+  static V fmadd(V a, V b, V c) { return _mm256_fmadd_pd(a, b, c); }
+  static I idx(const uint8_t* p) {
+    int32_t four;
+    std::memcpy(&four, p, 4);
+    const __m256i k = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128(four));
+    const __m256i two_k = _mm256_slli_epi64(k, 1);
+    return _mm256_or_si256(two_k,
+                           _mm256_slli_epi64(_mm256_add_epi64(two_k, _mm256_set1_epi64x(1)), 32));
+  }
+  static V perm2(V lo, I i, V hi) {
+    return _mm256_castps_pd(VecF::perm2(_mm256_castpd_ps(lo), i, _mm256_castpd_ps(hi)));
+  }
+  static V perm2z(uint32_t m, V lo, I i, V hi) {
+    const __m256i bits = _mm256_setr_epi64x(1, 2, 4, 8);
+    const __m256i keep =
+        _mm256_cmpeq_epi64(_mm256_and_si256(_mm256_set1_epi64x(int64_t(m)), bits), bits);
+    return _mm256_and_pd(perm2(lo, i, hi), _mm256_castsi256_pd(keep));
+  }
+};
+#endif
+
+template <class T>
+struct Simd {
+  using type = NoSimd;
+};
+#if ES_WARP_SIMD
+template <>
+struct Simd<float> {
+  using type = VecF;
+};
+template <>
+struct Simd<double> {
+  using type = VecD;
+};
+#endif
+
+// A window of 2L elements of a row starting at `base`; `avail` of them are inside it.
+struct Window {
+  int64_t base;
+  int32_t avail;  // min(W - base, 2L)
+  int32_t n;      // forward blocks: 1 if the block fits; feature-gradient blocks: slots
+                  // (0: all zero), or -1: run the scalar code
+};
+
+// Forward / disparity-gradient block: lane l reads window positions rel0[l], rel1[l].
+template <int L>
+struct TapBlock {
+  Window win;
+  uint8_t rel0[L], rel1[L];
+};
+
+// Feature-gradient block: target lane l sums, over slots s < n, w * g[window pos].
+constexpr int kMaxSlots = 6;
+template <int L, class T>
+struct Slot {
+  T w[L];
+  uint8_t idx[L];
+  uint32_t mask;  // lanes with an entry in this slot
+};
+
+inline Window make_window(int64_t lo, int64_t hi, int64_t W, int L) {
+  Window win;
+  win.base = lo;
+  win.avail = static_cast<int32_t>(W - lo < 2 * L ? W - lo : 2 * L);
+  win.n = hi - lo < 2 * L ? 1 : -1;
+  return win;
+}
+
+template <class T>
+inline bool reads_taps(const Plan<T>& p, int64_t x) {
+  return p.wa[x] != T(0) || p.wb[x] != T(0) || p.ga[x] != T(0) || p.gb[x] != T(0);
+}
+
+template <int L, class T>
+void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<L>* blocks) {
+  for (int64_t k = 0; k < W / L; ++k) {
+    const int64_t x = k * L;
+    int64_t lo = W, hi = -1;
+    for (int l = 0; l < L; ++l) {
+      if (!reads_taps(p, x + l)) continue;
+      lo = p.i0[x + l] < lo ? p.i0[x + l] : lo;
+      hi = p.i1[x + l] > hi ? p.i1[x + l] : hi;
+    }
+    if (hi < 0) lo = hi = 0;  // reads nothing: any window will do
+    TapBlock<L>& b = blocks[k];
+    b.win = make_window(lo, hi, W, L);
+    if (b.win.n < 0) continue;
+    for (int l = 0; l < L; ++l) {
+      const bool used = reads_taps(p, x + l);
+      b.rel0[l] = static_cast<uint8_t>(used ? p.i0[x + l] - lo : 0);
+      b.rel1[l] = static_cast<uint8_t>(used ? p.i1[x + l] - lo : 0);
+    }
+  }
+}
+
+// Slot s of target t holds its s-th CSR entry: the same terms in the same order as
+// scatter_range.
+template <int L, class T>
+void plan_target_blocks(const Csr<T>& q, int64_t W, Window* wins, Slot<L, T>* slots) {
+  for (int64_t k = 0; k < W / L; ++k) {
+    const int64_t t = k * L;
+    int64_t lo = W, hi = -1, n = 0;
+    for (int l = 0; l < L; ++l) {
+      const int64_t e0 = q.off[t + l], e1 = q.off[t + l + 1];
+      if (e1 == e0) continue;
+      n = e1 - e0 > n ? e1 - e0 : n;
+      lo = q.src[e0] < lo ? q.src[e0] : lo;  // sources ascend within a target
+      hi = q.src[e1 - 1] > hi ? q.src[e1 - 1] : hi;
+    }
+    if (n == 0) {
+      wins[k] = Window{0, 0, 0};
+      continue;
+    }
+    wins[k] = make_window(lo, hi, W, L);
+    if (wins[k].n < 0 || n > kMaxSlots) {
+      wins[k].n = -1;
+      continue;
+    }
+    wins[k].n = static_cast<int32_t>(n);
+    Slot<L, T>* sl = slots + k * kMaxSlots;
+    for (int s = 0; s < n; ++s) {
+      sl[s].mask = 0;
+      for (int l = 0; l < L; ++l) {
+        const int64_t e = q.off[t + l] + s;
+        const bool has = e < q.off[t + l + 1];
+        sl[s].w[l] = has ? q.wt[e] : T(0);
+        sl[s].idx[l] = static_cast<uint8_t>(has ? q.src[e] - lo : 0);
+        sl[s].mask |= has ? 1u << l : 0u;
+      }
+    }
+  }
+}
+
+template <class V>
+inline void load_window(const typename V::T* row, const Window& win, typename V::V& lo,
+                        typename V::V& hi) {
+  constexpr int L = V::L;
+  const typename V::T* w = row + win.base;
+  if (win.avail == 2 * L) {
+    lo = V::load(w);
+    hi = V::load(w + L);
+  } else if (win.avail > L) {
+    lo = V::load(w);
+    hi = V::load_n(w + L, win.avail - L);
+  } else {
+    lo = V::load_n(w, win.avail);
+    hi = V::zero();
+  }
+}
+
+// ---------------------------------------------------------------------------
+// Scratch memory of one call (one chunk of rows): the plan and the block tables.
+template <class T, int L>
+struct Scratch {
+  Plan<T> plan;
+  Csr<T> csr;
+  T* accd;  // [W]: the disparity-gradient sums of the row
+  TapBlock<L>* taps;
+  Window* wins;
+  Slot<L, T>* slots;
+};
+
+inline int64_t align64(int64_t n) { return (n + 63) & ~int64_t(63); }
+
+// Lays the scratch out at `base` (or only sizes it, base == nullptr); returns bytes.
+template <class T, int L>
+int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
+  const int64_t W = s.W, nblk = L > 1 ? W / L : 0;
+  int64_t off = 0;
+  auto take = [&](int64_t bytes) -> char* {
+    char* p = base ? base + off : nullptr;
+    off += align64(bytes);
+    return p;
+  };
+  sc->plan.i0 = reinterpret_cast<int64_t*>(take(W * 8));
+  sc->plan.i1 = reinterpret_cast<int64_t*>(take(W * 8));
+  sc->plan.wa = reinterpret_cast<T*>(take(W * sizeof(T)));
+  sc->plan.wb = reinterpret_cast<T*>(take(W * sizeof(T)));
+  sc->plan.ga = reinterpret_cast<T*>(take(W * sizeof(T)));
+  sc->plan.gb = reinterpret_cast<T*>(take(W * sizeof(T)));
+  sc->taps = reinterpret_cast<TapBlock<L>*>(take(nblk * sizeof(TapBlock<L>)));
+  sc->csr = Csr<T>{};
+  sc->accd = nullptr;
+  sc->wins = nullptr;
+  sc->slots = nullptr;
+  if (backward) {
+    sc->accd = reinterpret_cast<T*>(take(W * sizeof(T)));
+    sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
+    sc->csr.cur = reinterpret_cast<int64_t*>(take(W * 8));
+    sc->csr.src = reinterpret_cast<int64_t*>(take(2 * W * 8));
+    sc->csr.wt = reinterpret_cast<T*>(take(2 * W * sizeof(T)));
+    sc->wins = reinterpret_cast<Window*>(take(nblk * sizeof(Window)));
+    sc->slots = reinterpret_cast<Slot<L, T>*>(take(nblk * kMaxSlots * sizeof(Slot<L, T>)));
+  }
+  return off;
+}
+
+int64_t scratch_bytes(const Shape& s, int64_t elem_size, bool backward) {
+  if (elem_size == 4) {
+    Scratch<float, Simd<float>::type::L> sc;
+    return carve(s, backward, nullptr, &sc);
+  }
+  Scratch<double, Simd<double>::type::L> sc;
+  return carve(s, backward, nullptr, &sc);
+}
+
+// The next channel's row is H * W elements away, on another page, where the hardware
+// prefetcher would start cold: each block fetches its line of that row ahead of time.
+template <class T, int L>
+inline void prefetch_line(const T* next_row, int64_t k, int rw) {
+  if (L * sizeof(T) >= 64 || k % (64 / (L * sizeof(T))) == 0) {
+    if (rw) __builtin_prefetch(next_row + k * L, 1, 3);
+    else __builtin_prefetch(next_row + k * L, 0, 3);
+  }
+}
+
+// ---------------------------------------------------------------------------
+template <class T>
+void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
+  using V = typename Simd<T>::type;
+  constexpr int L = V::L;
+  Scratch<T, L> sc;
+  carve(s, false, static_cast<char*>(scratch), &sc);
+  const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
+  const int64_t nblk = L > 1 ? W / L : 0;
+  for (int64_t item = begin; item < end; ++item) {
+    const int64_t y = item % H, b = item / H;
+    plan_row(s, p.disparity + item * W, sc.plan, p.mask ? p.mask + item * W : nullptr);
+    if constexpr (L > 1) plan_tap_blocks<L>(sc.plan, W, sc.taps);
+    for (int64_t c = 0; c < C; ++c) {
+      const int64_t off = ((b * C + c) * H + y) * W;
+      const T* F = p.features + off;
+      T* out = p.out + off;
+      const int64_t ahead = c + 1 < C ? HW : 0;
+      if constexpr (L > 1) {
+        for (int64_t k = 0; k < nblk; ++k) {
+          const TapBlock<L>& blk = sc.taps[k];
+          const int64_t x = k * L;
+          prefetch_line<T, L>(F + ahead, k, 0);
+          prefetch_line<T, L>(out + ahead, k, 1);
+          if (blk.win.n < 0) {
+            forward_range(sc.plan, F, out, x, x + L);
+            continue;
+          }
+          typename V::V lo, hi;
+          load_window<V>(F, blk.win, lo, hi);
+          const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
+          const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
+          V::store(out + x, V::fmadd(V::load(sc.plan.wa + x), fa,
+                                     V::mul(V::load(sc.plan.wb + x), fb)));
+        }
+      }
+      forward_range(sc.plan, F, out, nblk * L, W);
+    }
+  }
+}
+
+template <class T>
+void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
+  using V = typename Simd<T>::type;
+  constexpr int L = V::L;
+  Scratch<T, L> sc;
+  carve(s, true, static_cast<char*>(scratch), &sc);
+  const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
+  const int64_t nblk = L > 1 ? W / L : 0;
+  const bool need_f = p.grad_features != nullptr, need_d = p.grad_disparity != nullptr;
+  T* accd = sc.accd;
+  for (int64_t item = begin; item < end; ++item) {
+    const int64_t y = item % H, b = item / H;
+    plan_row(s, p.disparity + item * W, sc.plan, static_cast<T*>(nullptr));
+    if (need_f) plan_csr(sc.plan, W, sc.csr);
+    if constexpr (L > 1) {
+      if (need_d) plan_tap_blocks<L>(sc.plan, W, sc.taps);
+      if (need_f) plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
+    }
+    if (need_d) std::memset(accd, 0, W * sizeof(T));
+    // Channels in order: the disparity gradient sums over c = 0, 1, ... in a fixed order.
+    for (int64_t c = 0; c < C; ++c) {
+      const int64_t off = ((b * C + c) * H + y) * W;
+      const T* g = p.grad_out + off;
+      const T* F = need_d ? p.features + off : nullptr;
+      T* gf = need_f ? p.grad_features + off : nullptr;
+      const int64_t ahead = c + 1 < C ? HW : 0;
+      if constexpr (L > 1) {
+        for (int64_t k = 0; k < nblk; ++k) {
+          const int64_t x = k * L;
+          prefetch_line<T, L>(g + ahead, k, 0);
+          if (need_d) {
+            prefetch_line<T, L>(F + ahead, k, 0);
+            const TapBlock<L>& blk = sc.taps[k];
+            if (blk.win.n < 0) {
+              slope_range(sc.plan, F, g, accd, x, x + L);
+            } else {
+              typename V::V lo, hi;
+              load_window<V>(F, blk.win, lo, hi);
+              const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
+              const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
+              const typename V::V slope = V::fmadd(V::load(sc.plan.ga + x), fa,
+                                                   V::mul(V::load(sc.plan.gb + x), fb));
+              V::store(accd + x, V::fmadd(V::load(g + x), slope, V::load(accd + x)));
+            }
+          }
+          if (need_f) {
+            prefetch_line<T, L>(gf + ahead, k, 1);
+            const Window& win = sc.wins[k];
+            if (win.n < 0) {
+              scatter_range(sc.csr, g, gf, x, x + L);
+            } else {
+              typename V::V acc = V::zero();
+              if (win.n > 0) {
+                typename V::V lo, hi;
+                load_window<V>(g, win, lo, hi);
+                const Slot<L, T>* sl = sc.slots + k * kMaxSlots;
+                for (int j = 0; j < win.n; ++j) {
+                  acc = V::fmadd(V::load(sl[j].w), V::perm2z(sl[j].mask, lo, V::idx(sl[j].idx), hi),
+                                 acc);
+                }
+              }
+              V::store(gf + x, acc);
+            }
+          }
+        }
+      }
+      if (need_d) slope_range(sc.plan, F, g, accd, nblk * L, W);
+      if (need_f) scatter_range(sc.csr, g, gf, nblk * L, W);
+    }
+    if (need_d) std::memcpy(p.grad_disparity + item * W, accd, W * sizeof(T));
+  }
+}
+
+}  // namespace
+
+extern const Kernels kernels = {
+    scratch_bytes, forward<float>, forward<double>, backward<float>, backward<double>,
+};
+
+}  // namespace ES_ISA_NS
+}  // namespace disparity_warp
+}  // namespace edgestereo
