@@ -177,9 +177,15 @@ P* plane_row(P* base, const Shape& s, int64_t cx, int64_t b, int64_t c, int64_t 
   return base + ((b * cx + c) * s.H + y) * s.W;
 }
 
-// Prefetches (into L2) the rows the next item will copy, a few lines at a time
-// from inside the current item's compute, so that the copies hit L2 instead of
-// waiting on memory: rows (b, y) of planes c0 .. c0 + n - 1 of up to 3 tensors.
+// Prefetch of the rows the next item will copy, handed out in runs (one line of
+// consecutive planes each) that the tiles issue one at a time every few
+// iterations: the memory traffic of the next row then overlaps the arithmetic of
+// this one, without the bursts that would hold every fill buffer at once.
+struct PrefetchRun {
+  const char* at = nullptr;
+  int64_t stride = 0, count = 0;  // bytes between prefetches, how many
+};
+
 template <class T>
 struct RowPrefetch {
   struct Planes {
@@ -187,32 +193,33 @@ struct RowPrefetch {
     int64_t cx = 0, c0 = 0, n = 0;
   };
   Planes set[3];
-  int nset = 0;
-  int64_t b = 0, y = 0, lines = 0;  // lines per row
-  int cur = 0;
-  int64_t plane = 0, line = 0, left = 0;
+  int nset = 0, cur = 0;
+  int64_t b = 0, y = 0, lines = 0, plane = 0, line = 0, left = 0;
   void reset(const Shape& s, int64_t b_, int64_t y_) {
-    nset = 0, b = b_, y = y_, cur = 0, plane = 0, line = 0, left = 0;
-    lines = (s.W * int64_t(sizeof(T)) + 63) / 64 + 1;
+    nset = 0, cur = 0, b = b_, y = y_, plane = 0, line = 0, left = 0;
+    lines = (s.W * int64_t(sizeof(T)) + 63) / 64 + 1;  // covers the row at any alignment
   }
   void add(const T* base, int64_t cx, int64_t c0, int64_t n) {
     set[nset++] = Planes{base, cx, c0, n};
     left += n * lines;
   }
   int64_t total() const { return left; }
-  void step(const Shape& s, int64_t n) {
-    for (; n > 0 && cur < nset; --n, --left) {
-      const Planes& q = set[cur];
-      const char* row = reinterpret_cast<const char*>(plane_row(q.base, s, q.cx, b, q.c0 + plane, y));
-      // Lines from the row's first cache line on; the last one may lie past the
-      // row, still inside the tensor or its allocation's last line.
-      const uintptr_t first = reinterpret_cast<uintptr_t>(row) & ~uintptr_t(63);
-      __builtin_prefetch(reinterpret_cast<const void*>(first + uintptr_t(line) * 64), 0, 2);
-      if (++line == lines - 1 || (line + 1) * 64 > s.W * int64_t(sizeof(T)) + 63) {
-        line = 0;
-        if (++plane == q.n) plane = 0, ++cur;
-      }
+  // Up to n prefetches: line `line` of planes plane, plane + 1, ... of one tensor.
+  PrefetchRun take(const Shape& s, int64_t n) {
+    PrefetchRun run;
+    if (cur >= nset || n <= 0) return run;
+    const Planes& q = set[cur];
+    const uintptr_t row = reinterpret_cast<uintptr_t>(plane_row(q.base, s, q.cx, b, q.c0 + plane, y));
+    run.at = reinterpret_cast<const char*>((row & ~uintptr_t(63)) + uintptr_t(line) * 64);
+    run.stride = s.H * s.W * int64_t(sizeof(T));
+    run.count = min64(n, q.n - plane);
+    left -= run.count;
+    plane += run.count;
+    if (plane == q.n) {
+      plane = 0;
+      if (++line == lines) line = 0, ++cur;
     }
+    return run;
   }
 };
 
@@ -222,14 +229,21 @@ int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 // Forward. acc_{t0+i} = sum_c ls[c][0..N) * rs[c][-i] for i < TT; ls = left row
 // copy at x0, rs = right row copy at j' = x0 - t0 (pitches lp, rp).
 template <class T, int TT>
-void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb) {
+void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb,
+              PrefetchRun pf) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
   R acc[TT];
 #pragma GCC unroll 32
   for (int i = 0; i < TT; ++i) acc[i] = V::zero();
+  const int64_t every = pf.count > 0 ? max64(1, cg / pf.count) : cg + 1;
+  int64_t next = 0;
   for (int64_t c = 0; c < cg; ++c) {
+    if (c == next && pf.count > 0) {
+      __builtin_prefetch(pf.at, 0, 2);
+      pf.at += pf.stride, --pf.count, next += every;
+    }
     // The rows of the channel 4 ahead: the per-load stride prefetchers do not
     // follow 29 loads that each jump a row per iteration (76% -> 88% of peak).
     __builtin_prefetch(ls + 4 * lp);
@@ -246,7 +260,7 @@ void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* s
 }
 
 template <class T>
-using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
+using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*, PrefetchRun);
 
 template <class T, int TT>
 FwdTileFn<T> fwd_tile_for() {
@@ -258,11 +272,17 @@ template <class T>
 FwdTileFn<T> pick_fwd_tile(int64_t tt) {
   switch (tt) {
     case 4: return fwd_tile_for<T, 4>();
+    case 6: return fwd_tile_for<T, 6>();
     case 8: return fwd_tile_for<T, 8>();
+    case 10: return fwd_tile_for<T, 10>();
     case 12: return fwd_tile_for<T, 12>();
+    case 14: return fwd_tile_for<T, 14>();
     case 16: return fwd_tile_for<T, 16>();
+    case 18: return fwd_tile_for<T, 18>();
     case 20: return fwd_tile_for<T, 20>();
+    case 22: return fwd_tile_for<T, 22>();
     case 24: return fwd_tile_for<T, 24>();
+    case 26: return fwd_tile_for<T, 26>();
     default: return fwd_tile_for<T, 28>();
   }
 }
@@ -274,7 +294,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
   // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane.
   const int64_t tmin = -(N - 1), ntiles = ceil_div(D + N - 1, Tiles::fwd_tt);
-  const int64_t TT = round_up(ceil_div(D + N - 1, ntiles), 4), nt = ntiles * TT;
+  const int64_t TT = max64(4, round_up(ceil_div(D + N - 1, ntiles), 2)), nt = ntiles * TT;
   const FwdTileFn<T> tile = pick_fwd_tile<T>(TT);
   const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
   // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
@@ -282,7 +302,8 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   const int64_t lp = odd_pitch<T>(xp_max, N), rp = odd_pitch<T>(xp_max + N - 1 - jlo, N);
   Carver<T> cv;
   // (+4 rows: the tile prefetches 4 channels ahead)
-  const int64_t o_ls = cv.take((cg + 4) * lp), o_rs = cv.take((cg + 4) * rp), o_sb = cv.take(nt * N);
+  const int64_t o_ls = cv.take((cg + 4) * lp), o_rs = cv.take((cg + 4) * rp);
+  const int64_t o_sb = cv.take(2 * nt * N);
   T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
@@ -309,30 +330,39 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
         stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
                   Xp + N - 1 - jlo, RS + c * rp);
       });
-      for (int64_t x0 = 0; x0 < Xp; x0 += N) {
-        for (int64_t it = 0; it < ntiles; ++it) {
-          pf.step(s, pf_step);
-          const int64_t t0 = tmin + it * TT;
-          // Skip a tile whose right columns j' = x0 - t0 - i all lie off the row.
-          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1), jlast = jb + S * (x0 - t0);
-          if (jlast < 0 || jfirst >= W) continue;
-          ES_PROF(1, tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, SB + it * TT * N));
-        }
+      // out[k][x] of the x vector at x0 from its diagonals in sb; 0 where x - d_k is
+      // off the row. Called in slices during the next x vector's tiles, so the
+      // streamed stores drain while the FMAs run.
+      auto emit = [&](int64_t x0, const T* sb, int64_t k_begin, int64_t k_end) {
         const int nx = static_cast<int>(min64(N, Xn - x0));
-        ES_PROF(2, for (int64_t k = 0; k < D; ++k) {
+        for (int64_t k = k_begin; k < k_end; ++k) {
           // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k).
           const int64_t j0 = jb + S * (x0 - k);
           const int a = static_cast<int>(clamp64(ceil_div_s(-j0, S), 0, nx));
           const int e = static_cast<int>(clamp64(ceil_div_s(W - j0, S), a, nx));
           typename V::R v = V::zero();
-          if (a < e) {
-            // Tiles skipped above hold only lanes outside [a, e).
-            v = V::mul(V::gather(SB + (k - tmin) * N, out_idx, a, e), scale);
+          // (Tiles skipped below hold only lanes outside [a, e).)
+          if (a < e) v = V::mul(V::gather(sb + (k - tmin) * N, out_idx, a, e), scale);
+          store_lanes(plane_row(p.out, s, s.G * D, b, g * D + k, y), r + S * x0, S, v, nx);
+        }
+      };
+      for (int64_t x0 = 0; x0 < Xp; x0 += N) {
+        T* sb = SB + ((x0 / N) % 2) * nt * N;
+        const T* prev = SB + ((x0 / N + 1) % 2) * nt * N;
+        for (int64_t it = 0; it < ntiles; ++it) {
+          if (x0 > 0) ES_PROF(2, emit(x0 - N, prev, it * D / ntiles, (it + 1) * D / ntiles));
+          const int64_t t0 = tmin + it * TT;
+          // Skip a tile whose right columns j' = x0 - t0 - i all lie off the row.
+          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1), jlast = jb + S * (x0 - t0);
+          PrefetchRun run = pf.take(s, pf_step);
+          if (jlast < 0 || jfirst >= W) {
+            for (; run.count > 0; --run.count, run.at += run.stride) __builtin_prefetch(run.at, 0, 2);
+            continue;
           }
-          T* orow = plane_row(p.out, s, s.G * D, b, g * D + k, y);
-          store_lanes(orow, r + S * x0, S, v, nx);
-        });
+          ES_PROF(1, tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N, run));
+        }
       }
+      ES_PROF(2, emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D));
     }
   }
   simd_isa::stream_fence();
@@ -344,7 +374,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
 // [lane_lo(u), lane_hi(u)) take part (the band ends).
 template <class T, int TC>
 void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const int8_t* lanes,
-              const T* col, int64_t colstep, typename simd_isa::Vec<T>::R* out) {
+              const T* col, int64_t colstep, typename simd_isa::Vec<T>::R* out, PrefetchRun pf) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
@@ -361,7 +391,13 @@ void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const i
   int64_t u = 0;
   for (; u < full_lo; ++u) edge(u);
   const T* cp = col + u * colstep;
+  const int64_t every = pf.count > 0 ? max64(1, (full_hi - full_lo) / pf.count) : nt + 1;
+  int64_t next = u;
   for (; u < full_hi; ++u) {
+    if (u == next && pf.count > 0) {
+      __builtin_prefetch(pf.at, 0, 2);
+      pf.at += pf.stride, --pf.count, next += every;
+    }
     __builtin_prefetch(cp + 4 * colstep);
     __builtin_prefetch(cp + 4 * colstep + (TC - 1));
     const R g = V::load(gd + u * N);
@@ -370,13 +406,14 @@ void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const i
     cp += colstep;
   }
   for (; u < nt; ++u) edge(u);
+  for (; pf.count > 0; --pf.count, pf.at += pf.stride) __builtin_prefetch(pf.at, 0, 2);
 #pragma GCC unroll 32
   for (int c = 0; c < TC; ++c) out[c] = acc[c];
 }
 
 template <class T>
 using BwdTileFn = void (*)(const T*, int64_t, int64_t, int64_t, const int8_t*, const T*, int64_t,
-                           typename simd_isa::Vec<T>::R*);
+                           typename simd_isa::Vec<T>::R*, PrefetchRun);
 
 template <class T, int TC>
 BwdTileFn<T> bwd_tile_for() {
@@ -418,6 +455,8 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
   R* const ACC = reinterpret_cast<R*>(buf + o_acc);
   int8_t* const lanes = reinterpret_cast<int8_t*>(buf + o_ln);
   const R scale = V::set1(T(1) / T(cg));
+  // Channel tiles of equal width (multiples of kTcUnit), the last one narrower.
+  const int64_t tc_max = round_up(ceil_div(cg, ceil_div(cg, Tiles::bwd_tc)), kTcUnit);
   const T* crow[N];
   RowPrefetch<T> pf;
   for (int64_t item = begin; item < end; ++item) {
@@ -433,7 +472,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
     }
     const int64_t pf_step =
         ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
-                                 ceil_div(cg, Tiles::bwd_tc));
+                                 ceil_div(cg, tc_max));
     for (int64_t r = 0; r < S && r < W; ++r) {
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
       const int64_t jb = r - s.min_disp;  // position of class column j' = 0 (right / grad_right)
@@ -480,9 +519,9 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
           // Broadcast right column j' = x0 - t, t = u - (N - 1): decreasing with u.
           const T* col = RT + (x0 + N - 1 - rlo) * cpd;
           for (int64_t c0 = 0; c0 < cg;) {
-            const int64_t tc = cg - c0 >= Tiles::bwd_tc ? Tiles::bwd_tc : round_up(cg - c0, kTcUnit);
-            pf.step(s, pf_step);
-            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC));
+            const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
+            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC,
+                                            pf.take(s, pf_step)));
             ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
               store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * x0, S,
                           V::mul(ACC[c], scale), nx));
@@ -510,9 +549,9 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
           const int nj = static_cast<int>(min64(N, jh - j0));
           const T* col = LT + (j0 - wlo) * cpd;
           for (int64_t c0 = 0; c0 < cg;) {
-            const int64_t tc = cg - c0 >= Tiles::bwd_tc ? Tiles::bwd_tc : round_up(cg - c0, kTcUnit);
-            pf.step(s, pf_step);
-            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC));
+            const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
+            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC,
+                                            pf.take(s, pf_step)));
             ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
               store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * j0, S,
                           V::mul(ACC[c], scale), nj));
