@@ -225,10 +225,21 @@ struct RowPrefetch {
 
 int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 
+// A narrow band is cheaper without the N - 1 extra diagonals: plain unaligned
+// loads of the shifted rows instead of broadcasts (about half the FMA rate, but
+// every lane useful, and no gathers nor transposes). Measured crossovers, main
+// and residual sizes: forward D <= N, backward D <= 2N.
+template <class T>
+bool narrow_band(const Shape& s, bool backward) {
+  return s.D <= (backward ? 2 : 1) * simd_isa::Vec<T>::N;
+}
+
 // ---------------------------------------------------------------------------
-// Forward. acc_{t0+i} = sum_c ls[c][0..N) * rs[c][-i] for i < TT; ls = left row
-// copy at x0, rs = right row copy at j' = x0 - t0 (pitches lp, rp).
-template <class T, int TT>
+// Forward. ls = left row copy at x0, rs = right row copy at j' = x0 - t0
+// (pitches lp, rp); for i < TT:
+//   broadcast (diagonals):     acc_{t0+i}[l] = sum_c ls[c][l] * rs[c][-i]
+//   DIRECT (narrow band, rows): acc_{k0+i}[l] = sum_c ls[c][l] * rs[c][l - i]
+template <class T, int TT, bool DIRECT>
 void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb,
               PrefetchRun pf) {
   using V = simd_isa::Vec<T>;
@@ -248,10 +259,15 @@ void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* s
     // follow 29 loads that each jump a row per iteration (76% -> 88% of peak).
     __builtin_prefetch(ls + 4 * lp);
     __builtin_prefetch(rs + 4 * rp - (TT - 1));
-    __builtin_prefetch(rs + 4 * rp);
+    __builtin_prefetch(rs + 4 * rp + (DIRECT ? N - 1 : 0));
     const R l = V::load(ls);
+    if (DIRECT) {
 #pragma GCC unroll 32
-    for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::bcast(rs - i), acc[i]);
+      for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::loadu(rs - i), acc[i]);
+    } else {
+#pragma GCC unroll 32
+      for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::bcast(rs - i), acc[i]);
+    }
     ls += lp;
     rs += rp;
   }
@@ -263,27 +279,28 @@ template <class T>
 using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*, PrefetchRun);
 
 template <class T, int TT>
-FwdTileFn<T> fwd_tile_for() {
-  if constexpr (TT <= Tiles::fwd_tt) return &fwd_tile<T, TT>;
+FwdTileFn<T> fwd_tile_for(bool direct) {
+  if constexpr (TT <= Tiles::fwd_tt) return direct ? &fwd_tile<T, TT, true> : &fwd_tile<T, TT, false>;
   return nullptr;
 }
 
 template <class T>
-FwdTileFn<T> pick_fwd_tile(int64_t tt) {
+FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
   switch (tt) {
-    case 4: return fwd_tile_for<T, 4>();
-    case 6: return fwd_tile_for<T, 6>();
-    case 8: return fwd_tile_for<T, 8>();
-    case 10: return fwd_tile_for<T, 10>();
-    case 12: return fwd_tile_for<T, 12>();
-    case 14: return fwd_tile_for<T, 14>();
-    case 16: return fwd_tile_for<T, 16>();
-    case 18: return fwd_tile_for<T, 18>();
-    case 20: return fwd_tile_for<T, 20>();
-    case 22: return fwd_tile_for<T, 22>();
-    case 24: return fwd_tile_for<T, 24>();
-    case 26: return fwd_tile_for<T, 26>();
-    default: return fwd_tile_for<T, 28>();
+    case 2: return fwd_tile_for<T, 2>(direct);
+    case 4: return fwd_tile_for<T, 4>(direct);
+    case 6: return fwd_tile_for<T, 6>(direct);
+    case 8: return fwd_tile_for<T, 8>(direct);
+    case 10: return fwd_tile_for<T, 10>(direct);
+    case 12: return fwd_tile_for<T, 12>(direct);
+    case 14: return fwd_tile_for<T, 14>(direct);
+    case 16: return fwd_tile_for<T, 16>(direct);
+    case 18: return fwd_tile_for<T, 18>(direct);
+    case 20: return fwd_tile_for<T, 20>(direct);
+    case 22: return fwd_tile_for<T, 22>(direct);
+    case 24: return fwd_tile_for<T, 24>(direct);
+    case 26: return fwd_tile_for<T, 26>(direct);
+    default: return fwd_tile_for<T, 28>(direct);
   }
 }
 
@@ -292,10 +309,13 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   using V = simd_isa::Vec<T>;
   constexpr int N = V::N;
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
-  // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane.
-  const int64_t tmin = -(N - 1), ntiles = ceil_div(D + N - 1, Tiles::fwd_tt);
-  const int64_t TT = max64(4, round_up(ceil_div(D + N - 1, ntiles), 2)), nt = ntiles * TT;
-  const FwdTileFn<T> tile = pick_fwd_tile<T>(TT);
+  // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane;
+  // direct: tile rows are the displacements k in [0, nt).
+  const bool direct = narrow_band<T>(s, false);
+  const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
+  const int64_t ntiles = ceil_div(nd, Tiles::fwd_tt);
+  const int64_t TT = max64(2, round_up(ceil_div(nd, ntiles), 2)), nt = ntiles * TT;
+  const FwdTileFn<T> tile = pick_fwd_tile<T>(TT, direct);
   const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
   // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
   const int64_t jlo = -(tmin + nt - 1);
@@ -342,7 +362,8 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
           const int e = static_cast<int>(clamp64(ceil_div_s(W - j0, S), a, nx));
           typename V::R v = V::zero();
           // (Tiles skipped below hold only lanes outside [a, e).)
-          if (a < e) v = V::mul(V::gather(sb + (k - tmin) * N, out_idx, a, e), scale);
+          if (a < e && direct) v = V::keep(V::mul(V::load(sb + k * N), scale), a, e);
+          else if (a < e) v = V::mul(V::gather(sb + (k - tmin) * N, out_idx, a, e), scale);
           store_lanes(plane_row(p.out, s, s.G * D, b, g * D + k, y), r + S * x0, S, v, nx);
         }
       };
@@ -352,8 +373,9 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
         for (int64_t it = 0; it < ntiles; ++it) {
           if (x0 > 0) ES_PROF(2, emit(x0 - N, prev, it * D / ntiles, (it + 1) * D / ntiles));
           const int64_t t0 = tmin + it * TT;
-          // Skip a tile whose right columns j' = x0 - t0 - i all lie off the row.
-          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1), jlast = jb + S * (x0 - t0);
+          // Skip a tile whose right columns j' = x0 - t0 - i (+ lane) all lie off the row.
+          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1);
+          const int64_t jlast = jb + S * (x0 - t0 + (direct ? N - 1 : 0));
           PrefetchRun run = pf.take(s, pf_step);
           if (jlast < 0 || jfirst >= W) {
             for (; run.count > 0; --run.count, run.at += run.stride) __builtin_prefetch(run.at, 0, 2);
@@ -430,8 +452,140 @@ BwdTileFn<T> pick_bwd_tile(int64_t tc) {
   return bwd_tile_for<T, 3 * kTcUnit>();
 }
 
+// Narrow band (D <= 2N), straight from native row copies with unaligned loads:
+//   grad_left[c][x0 + l]  = sum_k G'[k][x0 + l] * right[c][x0 + l - k]
+//   grad_right[c][j0 + l] = sum_k G'[k][j0 + l + k] * left[c][j0 + l + k]
+// A tile: 8 channels (row pointers cols[c]) by XV vectors of N columns; per band
+// step the gradient vectors move by gstep and the channel rows by cstep.
+constexpr int kNarrowTc = 8;
+constexpr int kNarrowXv = Tiles::fwd_tt >= 24 ? 3 : 1;
+
+template <class T>
+void bwdn_tile(const T* g0, int64_t gstep, int64_t D, const T* const* cols, int64_t cstep,
+               typename simd_isa::Vec<T>::R* out, PrefetchRun pf) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv;
+  R acc[TC][XV];
+  for (int c = 0; c < TC; ++c)
+    for (int v = 0; v < XV; ++v) acc[c][v] = V::zero();
+  const T* cp[TC];
+  for (int c = 0; c < TC; ++c) cp[c] = cols[c];
+  const int64_t every = pf.count > 0 ? max64(1, D / pf.count) : D + 1;
+  int64_t next = 0;
+  for (int64_t k = 0; k < D; ++k) {
+    if (k == next && pf.count > 0) {
+      __builtin_prefetch(pf.at, 0, 2);
+      pf.at += pf.stride, --pf.count, next += every;
+    }
+    R gv[XV];
+    for (int v = 0; v < XV; ++v) gv[v] = V::loadu(g0 + k * gstep + v * N);
+    for (int c = 0; c < TC; ++c) {
+      for (int v = 0; v < XV; ++v) acc[c][v] = V::fmadd(gv[v], V::loadu(cp[c] + v * N), acc[c][v]);
+      cp[c] += cstep;
+    }
+  }
+  for (; pf.count > 0; --pf.count, pf.at += pf.stride) __builtin_prefetch(pf.at, 0, 2);
+  for (int c = 0; c < TC; ++c)
+    for (int v = 0; v < XV; ++v) out[c * XV + v] = acc[c][v];
+}
+
+template <class T>
+void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv, NX = N * XV;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, NX);
+  const int64_t shift = ceil_div(s.min_disp < 0 ? -s.min_disp : s.min_disp, S) + 1;
+  // Row copies over x' in [wlo, whi) (gradient, left) and j' in [-(D-1), xp) (right).
+  const int64_t span_max = xp_max + 2 * shift + D + 2 * NX;
+  const int64_t gpitch = odd_pitch<T>(span_max, N), rpitch = odd_pitch<T>(xp_max + D + N, N);
+  Carver<T> cv;
+  const int64_t o_g = cv.take(D * gpitch), o_l = cv.take(cg * gpitch), o_r = cv.take(cg * rpitch);
+  const int64_t o_z = cv.take(span_max + rpitch), o_acc = cv.take(TC * XV * N);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const GR = buf + o_g;  // G'[k][x' - wlo], 0 where (x, x - d_k) is off the row
+  T* const LS = buf + o_l;  // left[c][x' - wlo]
+  T* const RS = buf + o_r;  // right[c][j' + D - 1]
+  T* const Z = buf + o_z;   // zero row standing in for the channels past the group
+  R* const ACC = reinterpret_cast<R*>(buf + o_acc);
+  std::memset(Z, 0, size_t(span_max + rpitch) * sizeof(T));
+  const R scale = V::set1(T(1) / T(cg));
+  const T* cols[TC];
+  RowPrefetch<T> pf;
+  for (int64_t item = begin; item < end; ++item) {
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    pf.reset(s, 0, 0);
+    if (item + 1 < end && S == 1) {
+      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
+      const int64_t g1 = (item + 1) / (s.H * s.B);
+      pf.reset(s, b1, y1);
+      pf.add(p.grad_out, s.G * D, g1 * D, D);
+      if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
+      if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
+    }
+    const int64_t pf_step =
+        ceil_div(pf.total(), ceil_div(W, NX) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
+                                 ceil_div(cg, TC));
+    for (int64_t r = 0; r < S && r < W; ++r) {
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, NX);
+      const int64_t jb = r - s.min_disp;  // position of class column j' = 0
+      const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
+      const int64_t Jp = round_up(max64(jh - jl, 0), NX);
+      const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
+      for (int64_t k = 0; k < D; ++k) {
+        const int64_t d = s.min_disp + k * S;
+        stage_row(plane_row(p.grad_out, s, s.G * D, b, g * D + k, y), r + S * wlo, S,
+                  max64(0, d), min64(W, W + d), whi - wlo, GR + k * gpitch);
+      }
+      if (p.grad_left) {
+        for (int64_t c = 0; c < cg; ++c)
+          stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb - S * (D - 1), S, 0, W,
+                    Xp + D - 1, RS + c * rpitch);
+        for (int64_t x0 = 0; x0 < Xp; x0 += NX) {
+          for (int64_t c0 = 0; c0 < cg; c0 += TC) {
+            // Channel c at k = 0 reads right column j' = x0 (+ lane): RS + x0 + D - 1.
+            for (int c = 0; c < TC; ++c)
+              cols[c] = (c0 + c < cg ? RS + (c0 + c) * rpitch : Z) + x0 + D - 1;
+            bwdn_tile(GR + (x0 - wlo), gpitch, D, cols, -1, ACC, pf.take(s, pf_step));
+            for (int64_t c = 0; c < TC && c0 + c < cg; ++c)
+              for (int v = 0; v < XV; ++v) {
+                const int64_t xv = x0 + v * N;
+                if (xv >= Xn) break;
+                store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * xv, S,
+                            V::mul(ACC[c * XV + v], scale), static_cast<int>(min64(N, Xn - xv)));
+              }
+          }
+        }
+      }
+      if (p.grad_right && jh > jl) {
+        for (int64_t c = 0; c < cg; ++c)
+          stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r + S * wlo, S, 0, W, whi - wlo,
+                    LS + c * gpitch);
+        for (int64_t j0 = jl; j0 < jh; j0 += NX) {
+          for (int64_t c0 = 0; c0 < cg; c0 += TC) {
+            for (int c = 0; c < TC; ++c)
+              cols[c] = (c0 + c < cg ? LS + (c0 + c) * gpitch : Z) + (j0 - wlo);
+            bwdn_tile(GR + (j0 - wlo), gpitch + 1, D, cols, 1, ACC, pf.take(s, pf_step));
+            for (int64_t c = 0; c < TC && c0 + c < cg; ++c)
+              for (int v = 0; v < XV; ++v) {
+                const int64_t jv = j0 + v * N;
+                if (jv >= jh) break;
+                store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * jv, S,
+                            V::mul(ACC[c * XV + v], scale), static_cast<int>(min64(N, jh - jv)));
+              }
+          }
+        }
+      }
+    }
+  }
+  simd_isa::stream_fence();
+}
+
 template <class T>
 void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+  if (narrow_band<T>(s, true)) return backward_narrow(s, p, begin, end);
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
