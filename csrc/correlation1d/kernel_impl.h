@@ -227,11 +227,11 @@ int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 
 // A narrow band is cheaper without the N - 1 extra diagonals: plain unaligned
 // loads of the shifted rows instead of broadcasts (about half the FMA rate, but
-// every lane useful, and no gathers nor transposes). Measured crossovers, main
-// and residual sizes: forward D <= N, backward D <= 2N.
+// every lane useful, and no gathers nor transposes). The crossovers are per ISA
+// (Tiles::narrow_fwd / narrow_bwd, measured at the main and residual sizes).
 template <class T>
 bool narrow_band(const Shape& s, bool backward) {
-  return s.D <= (backward ? 2 : 1) * simd_isa::Vec<T>::N;
+  return s.D <= (backward ? Tiles::narrow_bwd : Tiles::narrow_fwd);
 }
 
 // ---------------------------------------------------------------------------

@@ -17,6 +17,9 @@ namespace {
 struct Tiles {
   static constexpr int fwd_tt = 28;  // most diagonals per forward tile (accumulators)
   static constexpr int bwd_tc = 24;  // most channels per backward tile (accumulators)
+  // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
+  static constexpr int64_t narrow_fwd = 16;
+  static constexpr int64_t narrow_bwd = 32;
 };
 
 inline __mmask16 lane_mask16(int lo, int hi) {

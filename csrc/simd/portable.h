@@ -13,6 +13,9 @@ namespace {
 struct Tiles {
   static constexpr int fwd_tt = 12;
   static constexpr int bwd_tc = 12;
+  // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
+  static constexpr int64_t narrow_fwd = 1 << 30;
+  static constexpr int64_t narrow_bwd = 1 << 30;
 };
 
 inline void stream_fence() {}
