@@ -1,10 +1,35 @@
 // The correlation algorithm, included once per ISA by kernel_<isa>.cpp inside an
-// ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC target`.
+// ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC target` and
+// its vector helpers (ES_SIMD_NS: csrc/simd/<isa>.h).
+//
+// One work item is one image row (b, y) of one channel group, so items write
+// disjoint outputs with a fixed summation order: results are bitwise the same for
+// any thread count. Stride S > 1 splits a row into S residue classes
+// x = r + S x'; in class coordinates the displacements are k = 0..D-1 with
+// stride 1 (x' pairs with right column j' = x' - k, at position r - min + S j').
+//
+// Vectors run over N consecutive x. With the right value broadcast, one FMA per
+// channel serves a whole diagonal of the (x, k) band:
+//     acc_t[l] += left[c][x0 + l] * right[c][x0 - t]      (lane l <-> k = l + t)
+// so the inner loops are an aligned load plus broadcast FMAs, straight from a
+// copy of the row (no transposes, no unaligned loads, no shuffles); the price is
+// N - 1 extra diagonals at the band ends. The output is read back along the
+// diagonals with gathers from a small L1 buffer. The backward is the same with
+// the diagonals of grad_output (gathered) times broadcast right (left) values,
+// channels as the accumulators:
+//     grad_left[c][x0 + l]  += G[l + t][x0 + l] * right[c][x0 - t]
+//     grad_right[c][j0 + l] += G[t - l][j0 + t] * left[c][j0 + t]
+// Lanes whose pair falls outside the band or the row never take part (masked
+// FMAs at the band ends, 0 written where the output is outside), so non-finite
+// inputs propagate exactly as in the reference.
 #ifndef ES_ISA_NS
 #error "include through kernel_<isa>.cpp"
 #endif
 
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <new>
 
 #include "correlation1d/kernel.h"
 
@@ -13,71 +38,684 @@ namespace correlation1d {
 namespace ES_ISA_NS {
 namespace {
 
-// One item per (batch, group, row): rows are independent in both passes.
-int64_t row_items(const Shape& s, int64_t) { return s.B * s.G * s.H; }
+// Section timing hook for a standalone profiling harness; a no-op here.
+#ifndef ES_PROF
+#define ES_PROF(slot, ...) __VA_ARGS__
+#endif
 
+namespace simd_isa = ::edgestereo::simd::ES_SIMD_NS;
+using Tiles = simd_isa::Tiles;
+
+inline int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
+inline int64_t max64(int64_t a, int64_t b) { return a > b ? a : b; }
+inline int64_t clamp64(int64_t v, int64_t lo, int64_t hi) { return v < lo ? lo : v > hi ? hi : v; }
+inline int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }  // a >= 0, b > 0
+inline int64_t round_up(int64_t a, int64_t b) { return ceil_div(a, b) * b; }
+// Floor / ceiling of a / b for any sign of a, b > 0.
+inline int64_t floor_div_s(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+inline int64_t ceil_div_s(int64_t a, int64_t b) { return -floor_div_s(-a, b); }
+
+// A pitch (in elements of one vector of N) whose byte size is an odd multiple
+// of 64, so that rows walked at a fixed column fall into different L1 sets.
 template <class T>
-void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
-  const int64_t cg = s.C / s.G, H = s.H, W = s.W, HW = H * W;
-  const T scale = T(1) / T(cg);
-  for (int64_t item = begin; item < end; ++item) {
-    const int64_t y = item % H, bg = item / H, g = bg % s.G, b = bg / s.G;
-    const T* L = p.left + ((b * s.C + g * cg) * H + y) * W;
-    const T* R = p.right + ((b * s.C + g * cg) * H + y) * W;
-    T* out = p.out + ((b * s.G + g) * s.D * H + y) * W;
-    for (int64_t i = 0; i < s.D; ++i) {
-      const int64_t d = s.min_disp + i * s.stride;
-      T* o = out + i * HW;
-      for (int64_t x = 0; x < W; ++x) o[x] = T(0);
-      const int64_t lo = d > 0 ? d : 0, hi = d < 0 ? W + d : W;
-      for (int64_t c = 0; c < cg; ++c) {
-        const T* lc = L + c * HW;
-        const T* rc = R + c * HW - d;
-        for (int64_t x = lo; x < hi; ++x) o[x] += lc[x] * rc[x];
-      }
-      for (int64_t x = lo; x < hi; ++x) o[x] *= scale;
+int64_t odd_pitch(int64_t n, int64_t N) {
+  int64_t p = round_up(max64(n, 1), N);
+  if ((p * int64_t(sizeof(T)) / 64) % 2 == 0) p += N;
+  return p;
+}
+
+// Per-thread scratch kept across calls (a fresh allocation per call would be
+// faulted in page by page every time), 64-byte aligned; grows, never shrinks.
+struct ThreadBuffer {
+  void* ptr = nullptr;
+  size_t bytes = 0;
+  ~ThreadBuffer() { std::free(ptr); }
+};
+inline void* thread_scratch(size_t bytes) {
+  static thread_local ThreadBuffer buf;
+  bytes = (bytes + 63) / 64 * 64;
+  if (buf.bytes < bytes) {
+    std::free(buf.ptr);
+    buf.ptr = std::aligned_alloc(64, bytes);
+    buf.bytes = buf.ptr ? bytes : 0;
+    if (buf.ptr == nullptr) throw std::bad_alloc();
+  }
+  return buf.ptr;
+}
+
+// Carves 64-byte aligned arrays out of one scratch block.
+template <class T>
+struct Carver {
+  int64_t total = 0;  // elements
+  int64_t take(int64_t n) {
+    const int64_t at = total;
+    total += round_up(max64(n, 1), 64 / int64_t(sizeof(T)));
+    return at;
+  }
+};
+
+// dst[q] = src[pos0 + S q] for positions in [lo, hi), 0 elsewhere, q in [0, n).
+template <class T>
+void stage_row(const T* src, int64_t pos0, int64_t S, int64_t lo, int64_t hi, int64_t n, T* dst) {
+  if (S == 1) {
+    const int64_t a = clamp64(lo - pos0, 0, n), b = clamp64(hi - pos0, a, n);
+    if (a > 0) std::memset(dst, 0, size_t(a) * sizeof(T));
+    if (b > a) std::memcpy(dst + a, src + pos0 + a, size_t(b - a) * sizeof(T));
+    if (n > b) std::memset(dst + b, 0, size_t(n - b) * sizeof(T));
+  } else {
+    for (int64_t q = 0; q < n; ++q) {
+      const int64_t x = pos0 + S * q;
+      dst[q] = (x >= lo && x < hi) ? src[x] : T(0);
     }
   }
 }
 
+// Transposing copy: vector q (at dst + q * pitch) holds, in lane l, row l at
+// position pos0 + S * q, or 0 where that position is outside [lo, hi) or the
+// row does not exist (l >= nr). Reads nothing outside [lo, hi) of any row.
 template <class T>
-void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
-  const int64_t cg = s.C / s.G, H = s.H, W = s.W, HW = H * W;
-  const T scale = T(1) / T(cg);
+void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo, int64_t hi,
+          int64_t nq, T* dst, int64_t pitch) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N;
+  for (int64_t q = 0; q < nq; q += N) {
+    const int64_t n = min64(N, nq - q);
+    const int64_t p = pos0 + S * q;
+    R v[N];
+    if (S == 1) {
+      const int a = static_cast<int>(clamp64(lo - p, 0, N));
+      const int b = static_cast<int>(clamp64(hi - p, 0, N));
+      if (a >= b) {
+        for (int64_t e = 0; e < n; ++e) V::store(dst + (q + e) * pitch, V::zero());
+        continue;
+      }
+      if (a == 0 && b == N && nr == N) {
+        for (int l = 0; l < N; ++l) v[l] = V::loadu(rows[l] + p);
+      } else {
+        for (int l = 0; l < N; ++l) v[l] = l < nr ? V::load_part(rows[l], p, a, b) : V::zero();
+      }
+    } else {
+      alignas(64) T t[N];
+      for (int l = 0; l < N; ++l) {
+        for (int e = 0; e < N; ++e) {
+          const int64_t x = p + S * e;
+          t[e] = (l < nr && x >= lo && x < hi) ? rows[l][x] : T(0);
+        }
+        v[l] = V::load(t);
+      }
+    }
+    V::transpose(v);
+    for (int64_t e = 0; e < n; ++e) V::store(dst + (q + e) * pitch, v[e]);
+  }
+}
+
+// Writes lanes [0, n) of v to row positions pos0 + S * l (streaming a full
+// aligned vector: results are written once, so skip the read-for-ownership).
+template <class T>
+void store_lanes(T* row, int64_t pos0, int64_t S, typename simd_isa::Vec<T>::R v, int n) {
+  using V = simd_isa::Vec<T>;
+  constexpr int N = V::N;
+  if (S == 1) {
+    T* dst = row + pos0;
+    if (n == N && (reinterpret_cast<uintptr_t>(dst) & (sizeof(v) - 1)) == 0)
+      V::stream(dst, v);
+    else if (n == N)
+      V::storeu(dst, v);
+    else
+      V::store_part(row, pos0, v, 0, n);
+  } else {
+    alignas(64) T t[N];
+    V::store(t, v);
+    for (int l = 0; l < n; ++l) row[pos0 + S * l] = t[l];
+  }
+}
+
+// Row (b, y) of plane c of a [B, Cx, H, W] tensor.
+template <class P>
+P* plane_row(P* base, const Shape& s, int64_t cx, int64_t b, int64_t c, int64_t y) {
+  return base + ((b * cx + c) * s.H + y) * s.W;
+}
+
+// Prefetch of the rows the next item will copy, handed out in runs (one line of
+// consecutive planes each) that the tiles issue one at a time every few
+// iterations: the memory traffic of the next row then overlaps the arithmetic of
+// this one, without the bursts that would hold every fill buffer at once.
+struct PrefetchRun {
+  const char* at = nullptr;
+  int64_t stride = 0, count = 0;  // bytes between prefetches, how many
+};
+
+template <class T>
+struct RowPrefetch {
+  struct Planes {
+    const T* base = nullptr;
+    int64_t cx = 0, c0 = 0, n = 0;
+  };
+  Planes set[3];
+  int nset = 0, cur = 0;
+  int64_t b = 0, y = 0, lines = 0, plane = 0, line = 0, left = 0;
+  void reset(const Shape& s, int64_t b_, int64_t y_) {
+    nset = 0, cur = 0, b = b_, y = y_, plane = 0, line = 0, left = 0;
+    lines = (s.W * int64_t(sizeof(T)) + 63) / 64 + 1;  // covers the row at any alignment
+  }
+  void add(const T* base, int64_t cx, int64_t c0, int64_t n) {
+    set[nset++] = Planes{base, cx, c0, n};
+    left += n * lines;
+  }
+  int64_t total() const { return left; }
+  // Up to n prefetches: line `line` of planes plane, plane + 1, ... of one tensor.
+  PrefetchRun take(const Shape& s, int64_t n) {
+    PrefetchRun run;
+    if (cur >= nset || n <= 0) return run;
+    const Planes& q = set[cur];
+    const uintptr_t row = reinterpret_cast<uintptr_t>(plane_row(q.base, s, q.cx, b, q.c0 + plane, y));
+    run.at = reinterpret_cast<const char*>((row & ~uintptr_t(63)) + uintptr_t(line) * 64);
+    run.stride = s.H * s.W * int64_t(sizeof(T));
+    run.count = min64(n, q.n - plane);
+    left -= run.count;
+    plane += run.count;
+    if (plane == q.n) {
+      plane = 0;
+      if (++line == lines) line = 0, ++cur;
+    }
+    return run;
+  }
+};
+
+int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
+
+// A narrow band is cheaper without the N - 1 extra diagonals: plain unaligned
+// loads of the shifted rows instead of broadcasts (about half the FMA rate, but
+// every lane useful, and no gathers nor transposes). The crossovers are per ISA
+// (Tiles::narrow_fwd / narrow_bwd, measured at the main and residual sizes).
+template <class T>
+bool narrow_band(const Shape& s, bool backward) {
+  return s.D <= (backward ? Tiles::narrow_bwd : Tiles::narrow_fwd);
+}
+
+// ---------------------------------------------------------------------------
+// Forward. ls = left row copy at x0, rs = right row copy at j' = x0 - t0
+// (pitches lp, rp); for i < TT:
+//   broadcast (diagonals):     acc_{t0+i}[l] = sum_c ls[c][l] * rs[c][-i]
+//   DIRECT (narrow band, rows): acc_{k0+i}[l] = sum_c ls[c][l] * rs[c][l - i]
+template <class T, int TT, bool DIRECT>
+void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb,
+              PrefetchRun pf) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N;
+  R acc[TT];
+#pragma GCC unroll 32
+  for (int i = 0; i < TT; ++i) acc[i] = V::zero();
+  const int64_t every = pf.count > 0 ? max64(1, cg / pf.count) : cg + 1;
+  int64_t next = 0;
+  for (int64_t c = 0; c < cg; ++c) {
+    if (c == next && pf.count > 0) {
+      __builtin_prefetch(pf.at, 0, 2);
+      pf.at += pf.stride, --pf.count, next += every;
+    }
+    // The rows of the channel 4 ahead: the per-load stride prefetchers do not
+    // follow 29 loads that each jump a row per iteration (76% -> 88% of peak).
+    __builtin_prefetch(ls + 4 * lp);
+    __builtin_prefetch(rs + 4 * rp - (TT - 1));
+    __builtin_prefetch(rs + 4 * rp + (DIRECT ? N - 1 : 0));
+    const R l = V::load(ls);
+    if (DIRECT) {
+#pragma GCC unroll 32
+      for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::loadu(rs - i), acc[i]);
+    } else {
+#pragma GCC unroll 32
+      for (int i = 0; i < TT; ++i) acc[i] = V::fmadd(l, V::bcast(rs - i), acc[i]);
+    }
+    ls += lp;
+    rs += rp;
+  }
+#pragma GCC unroll 32
+  for (int i = 0; i < TT; ++i) V::store(sb + i * N, acc[i]);
+}
+
+template <class T>
+using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*, PrefetchRun);
+
+template <class T, int TT>
+FwdTileFn<T> fwd_tile_for(bool direct) {
+  if constexpr (TT <= Tiles::fwd_tt) return direct ? &fwd_tile<T, TT, true> : &fwd_tile<T, TT, false>;
+  return nullptr;
+}
+
+template <class T>
+FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
+  switch (tt) {
+    case 2: return fwd_tile_for<T, 2>(direct);
+    case 4: return fwd_tile_for<T, 4>(direct);
+    case 6: return fwd_tile_for<T, 6>(direct);
+    case 8: return fwd_tile_for<T, 8>(direct);
+    case 10: return fwd_tile_for<T, 10>(direct);
+    case 12: return fwd_tile_for<T, 12>(direct);
+    case 14: return fwd_tile_for<T, 14>(direct);
+    case 16: return fwd_tile_for<T, 16>(direct);
+    case 18: return fwd_tile_for<T, 18>(direct);
+    case 20: return fwd_tile_for<T, 20>(direct);
+    case 22: return fwd_tile_for<T, 22>(direct);
+    case 24: return fwd_tile_for<T, 24>(direct);
+    case 26: return fwd_tile_for<T, 26>(direct);
+    default: return fwd_tile_for<T, 28>(direct);
+  }
+}
+
+template <class T>
+void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+  using V = simd_isa::Vec<T>;
+  constexpr int N = V::N;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane;
+  // direct: tile rows are the displacements k in [0, nt).
+  const bool direct = narrow_band<T>(s, false);
+  const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
+  const int64_t ntiles = ceil_div(nd, Tiles::fwd_tt);
+  const int64_t TT = max64(2, round_up(ceil_div(nd, ntiles), 2)), nt = ntiles * TT;
+  const FwdTileFn<T> tile = pick_fwd_tile<T>(TT, direct);
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
+  // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
+  const int64_t jlo = -(tmin + nt - 1);
+  const int64_t lp = odd_pitch<T>(xp_max, N), rp = odd_pitch<T>(xp_max + N - 1 - jlo, N);
+  Carver<T> cv;
+  // (+4 rows: the tile prefetches 4 channels ahead)
+  const int64_t o_ls = cv.take((cg + 4) * lp), o_rs = cv.take((cg + 4) * rp);
+  const int64_t o_sb = cv.take(2 * nt * N);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const LS = buf + o_ls;
+  T* const RS = buf + o_rs;
+  T* const SB = buf + o_sb;
+  const typename V::I out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
+  const typename V::R scale = V::set1(T(1) / T(cg));
+  RowPrefetch<T> pf;
   for (int64_t item = begin; item < end; ++item) {
-    const int64_t y = item % H, bg = item / H, g = bg % s.G, b = bg / s.G;
-    const int64_t in_off = ((b * s.C + g * cg) * H + y) * W;
-    const T* L = p.left + in_off;
-    const T* R = p.right + in_off;
-    const T* go = p.grad_out + ((b * s.G + g) * s.D * H + y) * W;
-    for (int64_t c = 0; c < cg; ++c) {
-      T* gl = p.grad_left ? p.grad_left + in_off + c * HW : nullptr;
-      T* gr = p.grad_right ? p.grad_right + in_off + c * HW : nullptr;
-      for (int64_t x = 0; x < W; ++x) {
-        if (gl) gl[x] = T(0);
-        if (gr) gr[x] = T(0);
-      }
-      for (int64_t i = 0; i < s.D; ++i) {
-        const int64_t d = s.min_disp + i * s.stride;
-        const int64_t lo = d > 0 ? d : 0, hi = d < 0 ? W + d : W;
-        const T* g_i = go + i * HW;
-        // d out[x] / d left[x] = right[x - d];  d out[x] / d right[x - d] = left[x].
-        if (gl) {
-          const T* rc = R + c * HW - d;
-          for (int64_t x = lo; x < hi; ++x) gl[x] += g_i[x] * rc[x];
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    pf.reset(s, 0, 0);
+    if (item + 1 < end && S == 1) {
+      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
+      const int64_t g1 = (item + 1) / (s.H * s.B);
+      pf.reset(s, b1, y1);
+      pf.add(p.left, s.C, g1 * cg, cg);
+      pf.add(p.right, s.C, g1 * cg, cg);
+    }
+    const int64_t pf_step = ceil_div(pf.total(), ceil_div(W, N) * ntiles);
+    for (int64_t r = 0; r < S && r < W; ++r) {
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
+      const int64_t jb = r - s.min_disp;  // right position of class column j' = 0
+      ES_PROF(0, for (int64_t c = 0; c < cg; ++c) {
+        stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xp, LS + c * lp);
+        stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
+                  Xp + N - 1 - jlo, RS + c * rp);
+      });
+      // out[k][x] of the x vector at x0 from its diagonals in sb; 0 where x - d_k is
+      // off the row. Called in slices during the next x vector's tiles, so the
+      // streamed stores drain while the FMAs run.
+      auto emit = [&](int64_t x0, const T* sb, int64_t k_begin, int64_t k_end) {
+        const int nx = static_cast<int>(min64(N, Xn - x0));
+        for (int64_t k = k_begin; k < k_end; ++k) {
+          // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k).
+          const int64_t j0 = jb + S * (x0 - k);
+          const int a = static_cast<int>(clamp64(ceil_div_s(-j0, S), 0, nx));
+          const int e = static_cast<int>(clamp64(ceil_div_s(W - j0, S), a, nx));
+          typename V::R v = V::zero();
+          // (Tiles skipped below hold only lanes outside [a, e).)
+          if (a < e && direct) v = V::keep(V::mul(V::load(sb + k * N), scale), a, e);
+          else if (a < e) v = V::mul(V::gather(sb + (k - tmin) * N, out_idx, a, e), scale);
+          store_lanes(plane_row(p.out, s, s.G * D, b, g * D + k, y), r + S * x0, S, v, nx);
         }
-        if (gr) {
-          const T* lc = L + c * HW + d;
-          const T* gd = g_i + d;
-          for (int64_t j = lo - d; j < hi - d; ++j) gr[j] += gd[j] * lc[j];
+      };
+      for (int64_t x0 = 0; x0 < Xp; x0 += N) {
+        T* sb = SB + ((x0 / N) % 2) * nt * N;
+        const T* prev = SB + ((x0 / N + 1) % 2) * nt * N;
+        for (int64_t it = 0; it < ntiles; ++it) {
+          if (x0 > 0) ES_PROF(2, emit(x0 - N, prev, it * D / ntiles, (it + 1) * D / ntiles));
+          const int64_t t0 = tmin + it * TT;
+          // Skip a tile whose right columns j' = x0 - t0 - i (+ lane) all lie off the row.
+          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1);
+          const int64_t jlast = jb + S * (x0 - t0 + (direct ? N - 1 : 0));
+          PrefetchRun run = pf.take(s, pf_step);
+          if (jlast < 0 || jfirst >= W) {
+            for (; run.count > 0; --run.count, run.at += run.stride) __builtin_prefetch(run.at, 0, 2);
+            continue;
+          }
+          ES_PROF(1, tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N, run));
         }
       }
-      for (int64_t x = 0; x < W; ++x) {
-        if (gl) gl[x] *= scale;
-        if (gr) gr[x] *= scale;
+      ES_PROF(2, emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D));
+    }
+  }
+  simd_isa::stream_fence();
+}
+
+// ---------------------------------------------------------------------------
+// Backward. One tile: TC channel accumulators over nt band steps; step u reads
+// the diagonal vector gd[u] and broadcasts col + u * colstep + c; only lanes
+// [lane_lo(u), lane_hi(u)) take part (the band ends).
+template <class T, int TC>
+void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const int8_t* lanes,
+              const T* col, int64_t colstep, typename simd_isa::Vec<T>::R* out, PrefetchRun pf) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N;
+  R acc[TC];
+#pragma GCC unroll 32
+  for (int c = 0; c < TC; ++c) acc[c] = V::zero();
+  auto edge = [&](int64_t u) {
+    const R g = V::load(gd + u * N);
+    const T* cp = col + u * colstep;
+    const int lo = lanes[2 * u], hi = lanes[2 * u + 1];
+#pragma GCC unroll 32
+    for (int c = 0; c < TC; ++c) acc[c] = V::fmadd_range(g, V::bcast(cp + c), acc[c], lo, hi);
+  };
+  int64_t u = 0;
+  for (; u < full_lo; ++u) edge(u);
+  const T* cp = col + u * colstep;
+  const int64_t every = pf.count > 0 ? max64(1, (full_hi - full_lo) / pf.count) : nt + 1;
+  int64_t next = u;
+  for (; u < full_hi; ++u) {
+    if (u == next && pf.count > 0) {
+      __builtin_prefetch(pf.at, 0, 2);
+      pf.at += pf.stride, --pf.count, next += every;
+    }
+    __builtin_prefetch(cp + 4 * colstep);
+    __builtin_prefetch(cp + 4 * colstep + (TC - 1));
+    const R g = V::load(gd + u * N);
+#pragma GCC unroll 32
+    for (int c = 0; c < TC; ++c) acc[c] = V::fmadd(g, V::bcast(cp + c), acc[c]);
+    cp += colstep;
+  }
+  for (; u < nt; ++u) edge(u);
+  for (; pf.count > 0; --pf.count, pf.at += pf.stride) __builtin_prefetch(pf.at, 0, 2);
+#pragma GCC unroll 32
+  for (int c = 0; c < TC; ++c) out[c] = acc[c];
+}
+
+template <class T>
+using BwdTileFn = void (*)(const T*, int64_t, int64_t, int64_t, const int8_t*, const T*, int64_t,
+                           typename simd_isa::Vec<T>::R*, PrefetchRun);
+
+template <class T, int TC>
+BwdTileFn<T> bwd_tile_for() {
+  if constexpr (TC <= Tiles::bwd_tc) return &bwd_tile<T, TC>;
+  return nullptr;
+}
+
+// Channel tiles: as many of the widest as fit, the rest rounded up to a third of it.
+constexpr int64_t kTcUnit = Tiles::bwd_tc / 3;
+template <class T>
+BwdTileFn<T> pick_bwd_tile(int64_t tc) {
+  if (tc == kTcUnit) return bwd_tile_for<T, kTcUnit>();
+  if (tc == 2 * kTcUnit) return bwd_tile_for<T, 2 * kTcUnit>();
+  return bwd_tile_for<T, 3 * kTcUnit>();
+}
+
+// Narrow band (D <= 2N), straight from native row copies with unaligned loads:
+//   grad_left[c][x0 + l]  = sum_k G'[k][x0 + l] * right[c][x0 + l - k]
+//   grad_right[c][j0 + l] = sum_k G'[k][j0 + l + k] * left[c][j0 + l + k]
+// A tile: 8 channels (row pointers cols[c]) by XV vectors of N columns; per band
+// step the gradient vectors move by gstep and the channel rows by cstep.
+constexpr int kNarrowTc = 8;
+constexpr int kNarrowXv = Tiles::fwd_tt >= 24 ? 3 : 1;
+
+template <class T>
+void bwdn_tile(const T* g0, int64_t gstep, int64_t D, const T* const* cols, int64_t cstep,
+               typename simd_isa::Vec<T>::R* out, PrefetchRun pf) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv;
+  R acc[TC][XV];
+  for (int c = 0; c < TC; ++c)
+    for (int v = 0; v < XV; ++v) acc[c][v] = V::zero();
+  const T* cp[TC];
+  for (int c = 0; c < TC; ++c) cp[c] = cols[c];
+  const int64_t every = pf.count > 0 ? max64(1, D / pf.count) : D + 1;
+  int64_t next = 0;
+  for (int64_t k = 0; k < D; ++k) {
+    if (k == next && pf.count > 0) {
+      __builtin_prefetch(pf.at, 0, 2);
+      pf.at += pf.stride, --pf.count, next += every;
+    }
+    R gv[XV];
+    for (int v = 0; v < XV; ++v) gv[v] = V::loadu(g0 + k * gstep + v * N);
+    for (int c = 0; c < TC; ++c) {
+      for (int v = 0; v < XV; ++v) acc[c][v] = V::fmadd(gv[v], V::loadu(cp[c] + v * N), acc[c][v]);
+      cp[c] += cstep;
+    }
+  }
+  for (; pf.count > 0; --pf.count, pf.at += pf.stride) __builtin_prefetch(pf.at, 0, 2);
+  for (int c = 0; c < TC; ++c)
+    for (int v = 0; v < XV; ++v) out[c * XV + v] = acc[c][v];
+}
+
+template <class T>
+void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv, NX = N * XV;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, NX);
+  const int64_t shift = ceil_div(s.min_disp < 0 ? -s.min_disp : s.min_disp, S) + 1;
+  // Row copies over x' in [wlo, whi) (gradient, left) and j' in [-(D-1), xp) (right).
+  const int64_t span_max = xp_max + 2 * shift + D + 2 * NX;
+  const int64_t gpitch = odd_pitch<T>(span_max, N), rpitch = odd_pitch<T>(xp_max + D + N, N);
+  Carver<T> cv;
+  const int64_t o_g = cv.take(D * gpitch), o_l = cv.take(cg * gpitch), o_r = cv.take(cg * rpitch);
+  const int64_t o_z = cv.take(span_max + rpitch), o_acc = cv.take(TC * XV * N);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const GR = buf + o_g;  // G'[k][x' - wlo], 0 where (x, x - d_k) is off the row
+  T* const LS = buf + o_l;  // left[c][x' - wlo]
+  T* const RS = buf + o_r;  // right[c][j' + D - 1]
+  T* const Z = buf + o_z;   // zero row standing in for the channels past the group
+  R* const ACC = reinterpret_cast<R*>(buf + o_acc);
+  std::memset(Z, 0, size_t(span_max + rpitch) * sizeof(T));
+  const R scale = V::set1(T(1) / T(cg));
+  const T* cols[TC];
+  RowPrefetch<T> pf;
+  for (int64_t item = begin; item < end; ++item) {
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    pf.reset(s, 0, 0);
+    if (item + 1 < end && S == 1) {
+      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
+      const int64_t g1 = (item + 1) / (s.H * s.B);
+      pf.reset(s, b1, y1);
+      pf.add(p.grad_out, s.G * D, g1 * D, D);
+      if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
+      if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
+    }
+    const int64_t pf_step =
+        ceil_div(pf.total(), ceil_div(W, NX) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
+                                 ceil_div(cg, TC));
+    for (int64_t r = 0; r < S && r < W; ++r) {
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, NX);
+      const int64_t jb = r - s.min_disp;  // position of class column j' = 0
+      const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
+      const int64_t Jp = round_up(max64(jh - jl, 0), NX);
+      const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
+      for (int64_t k = 0; k < D; ++k) {
+        const int64_t d = s.min_disp + k * S;
+        stage_row(plane_row(p.grad_out, s, s.G * D, b, g * D + k, y), r + S * wlo, S,
+                  max64(0, d), min64(W, W + d), whi - wlo, GR + k * gpitch);
+      }
+      if (p.grad_left) {
+        for (int64_t c = 0; c < cg; ++c)
+          stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb - S * (D - 1), S, 0, W,
+                    Xp + D - 1, RS + c * rpitch);
+        for (int64_t x0 = 0; x0 < Xp; x0 += NX) {
+          for (int64_t c0 = 0; c0 < cg; c0 += TC) {
+            // Channel c at k = 0 reads right column j' = x0 (+ lane): RS + x0 + D - 1.
+            for (int c = 0; c < TC; ++c)
+              cols[c] = (c0 + c < cg ? RS + (c0 + c) * rpitch : Z) + x0 + D - 1;
+            bwdn_tile(GR + (x0 - wlo), gpitch, D, cols, -1, ACC, pf.take(s, pf_step));
+            for (int64_t c = 0; c < TC && c0 + c < cg; ++c)
+              for (int v = 0; v < XV; ++v) {
+                const int64_t xv = x0 + v * N;
+                if (xv >= Xn) break;
+                store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * xv, S,
+                            V::mul(ACC[c * XV + v], scale), static_cast<int>(min64(N, Xn - xv)));
+              }
+          }
+        }
+      }
+      if (p.grad_right && jh > jl) {
+        for (int64_t c = 0; c < cg; ++c)
+          stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r + S * wlo, S, 0, W, whi - wlo,
+                    LS + c * gpitch);
+        for (int64_t j0 = jl; j0 < jh; j0 += NX) {
+          for (int64_t c0 = 0; c0 < cg; c0 += TC) {
+            for (int c = 0; c < TC; ++c)
+              cols[c] = (c0 + c < cg ? LS + (c0 + c) * gpitch : Z) + (j0 - wlo);
+            bwdn_tile(GR + (j0 - wlo), gpitch + 1, D, cols, 1, ACC, pf.take(s, pf_step));
+            for (int64_t c = 0; c < TC && c0 + c < cg; ++c)
+              for (int v = 0; v < XV; ++v) {
+                const int64_t jv = j0 + v * N;
+                if (jv >= jh) break;
+                store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * jv, S,
+                            V::mul(ACC[c * XV + v], scale), static_cast<int>(min64(N, jh - jv)));
+              }
+          }
+        }
       }
     }
   }
+  simd_isa::stream_fence();
+}
+
+template <class T>
+void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+  if (narrow_band<T>(s, true)) return backward_narrow(s, p, begin, end);
+  using V = simd_isa::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const int64_t cpd = round_up(cg, max64(N, kTcUnit));  // channel pitch of the transposed copies
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
+  // x' window of the gradient and left copies: [min(0, j'lo), max(xp, j'lo + jp + D + N)),
+  // with j'lo in (-(|min| / S) - 1, |min| / S + 1); bounded by this width:
+  const int64_t span_max = xp_max + 2 * (ceil_div(s.min_disp < 0 ? -s.min_disp : s.min_disp, S) + N) +
+                           D + 2 * N;
+  const int64_t gpitch = odd_pitch<T>(span_max, N), ng = D + N - 1;
+  Carver<T> cv;
+  const int64_t o_g = cv.take((D + 2 * N) * gpitch), o_lt = cv.take(span_max * cpd);
+  const int64_t o_rt = cv.take((xp_max + N - 1 + D) * cpd), o_gd = cv.take(ng * N);
+  const int64_t o_acc = cv.take(Tiles::bwd_tc * N), o_ln = cv.take(ng * 2);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const G1 = buf + o_g;  // G'[k + N][x' - wlo], rows -N..-1 and D..D+N-1 are 0
+  T* const LT = buf + o_lt;
+  T* const RT = buf + o_rt;
+  T* const GD = buf + o_gd;
+  R* const ACC = reinterpret_cast<R*>(buf + o_acc);
+  int8_t* const lanes = reinterpret_cast<int8_t*>(buf + o_ln);
+  const R scale = V::set1(T(1) / T(cg));
+  // Channel tiles of equal width (multiples of kTcUnit), the last one narrower.
+  const int64_t tc_max = round_up(ceil_div(cg, ceil_div(cg, Tiles::bwd_tc)), kTcUnit);
+  const T* crow[N];
+  RowPrefetch<T> pf;
+  for (int64_t item = begin; item < end; ++item) {
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    pf.reset(s, 0, 0);
+    if (item + 1 < end && S == 1) {
+      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
+      const int64_t g1 = (item + 1) / (s.H * s.B);
+      pf.reset(s, b1, y1);
+      pf.add(p.grad_out, s.G * D, g1 * D, D);
+      if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
+      if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
+    }
+    const int64_t pf_step =
+        ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
+                                 ceil_div(cg, tc_max));
+    for (int64_t r = 0; r < S && r < W; ++r) {
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
+      const int64_t jb = r - s.min_disp;  // position of class column j' = 0 (right / grad_right)
+      // grad_right outputs: j' in [jl, jh) (positions jb + S j' on the row).
+      const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
+      const int64_t Jp = round_up(max64(jh - jl, 0), N);
+      const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
+      const int64_t rlo = -(D - 1);  // right columns j' in [rlo, Xp + N - 1)
+      // Gradient rows, 0 where the pair (x, x - d_k) is off the row.
+      std::memset(G1, 0, size_t(N * gpitch) * sizeof(T));
+      std::memset(G1 + (D + N) * gpitch, 0, size_t(N * gpitch) * sizeof(T));
+      ES_PROF(4, for (int64_t k = 0; k < D; ++k) {
+        const int64_t d = s.min_disp + k * S;
+        stage_row(plane_row(p.grad_out, s, s.G * D, b, g * D + k, y), r + S * wlo, S,
+                  max64(0, d), min64(W, W + d), whi - wlo, G1 + (k + N) * gpitch);
+      });
+      auto stage_t = [&](const T* src, int64_t pos0, int64_t n, T* dst) {
+        for (int64_t c0 = 0; c0 < cg; c0 += N) {
+          const int64_t nr = min64(N, cg - c0);
+          for (int64_t l = 0; l < nr; ++l) crow[l] = plane_row(src, s, s.C, b, g * cg + c0 + l, y);
+          pack(crow, nr, pos0, S, 0, W, n, dst + c0, cpd);
+        }
+      };
+      if (p.grad_left) {
+        ES_PROF(5, stage_t(p.right, jb + S * rlo, Xp + N - 1 - rlo, RT));
+        // Diagonal t in [-(N-1), D-1]: lane l <-> k = l + t (valid lanes [max(0,-t), min(N, D-t))).
+        int64_t full_lo = ng, full_hi = ng;
+        for (int64_t u = 0; u < ng; ++u) {
+          const int64_t t = u - (N - 1);
+          lanes[2 * u] = static_cast<int8_t>(max64(0, -t));
+          lanes[2 * u + 1] = static_cast<int8_t>(min64(N, D - t));
+          const bool full = t >= 0 && D - t >= N;
+          if (full && full_lo == ng) full_lo = u;
+          if (full) full_hi = u + 1;
+        }
+        if (full_lo == ng) full_lo = full_hi = 0;
+        const typename V::I idx = V::index(gpitch + 1);
+        for (int64_t x0 = 0; x0 < Xp; x0 += N) {
+          ES_PROF(6, for (int64_t u = 0; u < ng; ++u) {
+            const int64_t t = u - (N - 1);
+            V::store(GD + u * N, V::gather(G1 + (t + N) * gpitch + (x0 - wlo), idx, 0, N));
+          });
+          const int nx = static_cast<int>(min64(N, Xn - x0));
+          // Broadcast right column j' = x0 - t, t = u - (N - 1): decreasing with u.
+          const T* col = RT + (x0 + N - 1 - rlo) * cpd;
+          for (int64_t c0 = 0; c0 < cg;) {
+            const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
+            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC,
+                                            pf.take(s, pf_step)));
+            ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
+              store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * x0, S,
+                          V::mul(ACC[c], scale), nx));
+            c0 += tc;
+          }
+        }
+      }
+      if (p.grad_right && jh > jl) {
+        ES_PROF(5, stage_t(p.left, r + S * wlo, whi - wlo, LT));
+        // Step t in [0, D + N - 1): left column x' = j0 + t, lane l <-> k = t - l
+        // (valid lanes [max(0, t - D + 1), min(N, t + 1))).
+        int64_t full_lo = ng, full_hi = ng;
+        for (int64_t t = 0; t < ng; ++t) {
+          lanes[2 * t] = static_cast<int8_t>(max64(0, t - D + 1));
+          lanes[2 * t + 1] = static_cast<int8_t>(min64(N, t + 1));
+          const bool full = t - D + 1 <= 0 && t + 1 >= N;
+          if (full && full_lo == ng) full_lo = t;
+          if (full) full_hi = t + 1;
+        }
+        if (full_lo == ng) full_lo = full_hi = 0;
+        const typename V::I idx = V::index(-gpitch);
+        for (int64_t j0 = jl; j0 < jh; j0 += N) {
+          ES_PROF(6, for (int64_t t = 0; t < ng; ++t)
+            V::store(GD + t * N, V::gather(G1 + (t + N) * gpitch + (j0 + t - wlo), idx, 0, N)));
+          const int nj = static_cast<int>(min64(N, jh - j0));
+          const T* col = LT + (j0 - wlo) * cpd;
+          for (int64_t c0 = 0; c0 < cg;) {
+            const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
+            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC,
+                                            pf.take(s, pf_step)));
+            ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
+              store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * j0, S,
+                          V::mul(ACC[c], scale), nj));
+            c0 += tc;
+          }
+        }
+      }
+    }
+  }
+  simd_isa::stream_fence();
 }
 
 }  // namespace
