@@ -363,6 +363,20 @@ def test_determinism_across_threads_and_calls():
                 assert torch.equal(a, b)
 
 
+@pytest.mark.parametrize("w", [1024, 1001])
+def test_large_outputs(w, isa):
+    # Outputs of >= 16 MB are written with streaming stores where rows are aligned
+    # (W = 1024), with plain stores otherwise: both must give the reference's numbers.
+    shape = (1, 16, 264, w, (-8.0, 40.0))
+    features, disparity = make_inputs(shape, torch.float32, smooth=True)
+    assert features.numel() * 4 >= 16 << 20
+    grad = torch.randn(features.shape)
+    got = grads(edgestereo_ops.disparity_warp, features, disparity, grad)
+    want = grads(reference.disparity_warp, features, disparity, grad)
+    for a, b in zip(got, want):
+        assert_close(a, b)
+
+
 def test_simd_paths_agree_with_portable():
     shape = (1, 40, 12, 300, (-20.0, 60.0))
     for smooth in (False, True):

@@ -135,14 +135,6 @@ inline void forward_range(const Plan<T>& p, const T* F, T* out, int64_t xb, int6
 }
 
 template <class T>
-inline void slope_range(const Plan<T>& p, const T* F, const T* g, T* accd, int64_t xb,
-                        int64_t xe) {
-  for (int64_t x = xb; x < xe; ++x) {
-    accd[x] += g[x] * (p.ga[x] * F[p.i0[x]] + p.gb[x] * F[p.i1[x]]);
-  }
-}
-
-template <class T>
 inline void scatter_range(const Csr<T>& q, const T* g, T* gf, int64_t tb, int64_t te) {
   for (int64_t t = tb; t < te; ++t) {
     T acc = T(0);
@@ -170,11 +162,18 @@ struct VecF {
     return _mm512_maskz_loadu_ps(static_cast<__mmask16>((1u << n) - 1u), p);
   }
   static void store(T* p, V v) { _mm512_storeu_ps(p, v); }
+  static void stream(T* p, V v) { _mm512_stream_ps(p, v); }  // p 64-byte aligned
   static V add(V a, V b) { return _mm512_add_ps(a, b); }
   static V mul(V a, V b) { return _mm512_mul_ps(a, b); }
   static V fmadd(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
   static I idx(const uint8_t* p) {
     return _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+  }
+  // Window positions as the permute wants them, written at plan time.
+  static void encode(const int* rel, I* image) {
+    alignas(64) int32_t v[16];
+    for (int l = 0; l < 16; ++l) v[l] = rel[l];
+    *image = _mm512_load_si512(v);
   }
   static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_ps(lo, i, hi); }
   static V perm2z(uint32_t m, V lo, I i, V hi) {
@@ -192,11 +191,17 @@ struct VecD {
     return _mm512_maskz_loadu_pd(static_cast<__mmask8>((1u << n) - 1u), p);
   }
   static void store(T* p, V v) { _mm512_storeu_pd(p, v); }
+  static void stream(T* p, V v) { _mm512_stream_pd(p, v); }
   static V add(V a, V b) { return _mm512_add_pd(a, b); }
   static V mul(V a, V b) { return _mm512_mul_pd(a, b); }
   static V fmadd(V a, V b, V c) { return _mm512_fmadd_pd(a, b, c); }
   static I idx(const uint8_t* p) {
     return _mm512_cvtepu8_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
+  }
+  static void encode(const int* rel, I* image) {
+    alignas(64) int64_t v[8];
+    for (int l = 0; l < 8; ++l) v[l] = rel[l];
+    *image = _mm512_load_si512(v);
   }
   static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_pd(lo, i, hi); }
   static V perm2z(uint32_t m, V lo, I i, V hi) {
@@ -216,11 +221,17 @@ struct VecF {
     return _mm256_maskload_ps(p, _mm256_cmpgt_epi32(_mm256_set1_epi32(int(n)), lanes));
   }
   static void store(T* p, V v) { _mm256_storeu_ps(p, v); }
+  static void stream(T* p, V v) { _mm256_stream_ps(p, v); }  // p 32-byte aligned
   static V add(V a, V b) { return _mm256_add_ps(a, b); }
   static V mul(V a, V b) { return _mm256_mul_ps(a, b); }
   static V fmadd(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
   static I idx(const uint8_t* p) {
     return _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
+  }
+  static void encode(const int* rel, I* image) {
+    alignas(32) int32_t v[8];
+    for (int l = 0; l < 8; ++l) v[l] = rel[l];
+    *image = _mm256_load_si256(reinterpret_cast<const __m256i*>(v));
   }
   // Two-source permute from one-source ones: vpermps uses the low 3 index bits;
   // bit 3 (moved to the sign bit) picks the register.
@@ -247,6 +258,7 @@ struct VecD {
     return _mm256_maskload_pd(p, _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), lanes));
   }
   static void store(T* p, V v) { _mm256_storeu_pd(p, v); }
+  static void stream(T* p, V v) { _mm256_stream_pd(p, v); }
   static V add(V a, V b) { return _mm256_add_pd(a, b); }
   static V mul(V a, V b) { return _mm256_mul_pd(a, b); }
   static V fmadd(V a, V b, V c) { return _mm256_fmadd_pd(a, b, c); }
@@ -257,6 +269,14 @@ struct VecD {
     const __m256i two_k = _mm256_slli_epi64(k, 1);
     return _mm256_or_si256(two_k,
                            _mm256_slli_epi64(_mm256_add_epi64(two_k, _mm256_set1_epi64x(1)), 32));
+  }
+  static void encode(const int* rel, I* image) {  // float-lane pairs (2k, 2k + 1)
+    alignas(32) int32_t v[8];
+    for (int l = 0; l < 4; ++l) {
+      v[2 * l] = 2 * rel[l];
+      v[2 * l + 1] = 2 * rel[l] + 1;
+    }
+    *image = _mm256_load_si256(reinterpret_cast<const __m256i*>(v));
   }
   static V perm2(V lo, I i, V hi) {
     return _mm256_castps_pd(VecF::perm2(_mm256_castpd_ps(lo), i, _mm256_castpd_ps(hi)));
@@ -293,11 +313,13 @@ struct Window {
                   // (0: all zero), or -1: run the scalar code
 };
 
-// Forward / disparity-gradient block: lane l reads window positions rel0[l], rel1[l].
-template <int L>
+// Forward / disparity-gradient block: lane l reads window positions rel0[l], rel1[l]
+// (kept as the permute's index registers) with weights wa[l], wb[l].
+template <class V>
 struct TapBlock {
+  typename V::I rel0, rel1;
+  typename V::T wa[V::L], wb[V::L];
   Window win;
-  uint8_t rel0[L], rel1[L];
 };
 
 // Feature-gradient block: target lane l sums, over slots s < n, w * g[window pos].
@@ -322,8 +344,9 @@ inline bool reads_taps(const Plan<T>& p, int64_t x) {
   return p.wa[x] != T(0) || p.wb[x] != T(0) || p.ga[x] != T(0) || p.gb[x] != T(0);
 }
 
-template <int L, class T>
-void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<L>* blocks) {
+template <class V, class T>
+void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<V>* blocks) {
+  constexpr int L = V::L;
   for (int64_t k = 0; k < W / L; ++k) {
     const int64_t x = k * L;
     int64_t lo = W, hi = -1;
@@ -333,14 +356,19 @@ void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<L>* blocks) {
       hi = p.i1[x + l] > hi ? p.i1[x + l] : hi;
     }
     if (hi < 0) lo = hi = 0;  // reads nothing: any window will do
-    TapBlock<L>& b = blocks[k];
+    TapBlock<V>& b = blocks[k];
     b.win = make_window(lo, hi, W, L);
     if (b.win.n < 0) continue;
+    int rel0[L], rel1[L];
     for (int l = 0; l < L; ++l) {
       const bool used = reads_taps(p, x + l);
-      b.rel0[l] = static_cast<uint8_t>(used ? p.i0[x + l] - lo : 0);
-      b.rel1[l] = static_cast<uint8_t>(used ? p.i1[x + l] - lo : 0);
+      rel0[l] = static_cast<int>(used ? p.i0[x + l] - lo : 0);
+      rel1[l] = static_cast<int>(used ? p.i1[x + l] - lo : 0);
+      b.wa[l] = p.wa[x + l];
+      b.wb[l] = p.wb[x + l];
     }
+    V::encode(rel0, &b.rel0);
+    V::encode(rel1, &b.rel1);
   }
 }
 
@@ -399,14 +427,19 @@ inline void load_window(const typename V::T* row, const Window& win, typename V:
   }
 }
 
+template <class T>
+constexpr int64_t tap_block_bytes() {
+  if constexpr (Simd<T>::type::L > 1) return sizeof(TapBlock<typename Simd<T>::type>);
+  return 0;
+}
+
 // ---------------------------------------------------------------------------
 // Scratch memory of one call (one chunk of rows): the plan and the block tables.
 template <class T, int L>
 struct Scratch {
   Plan<T> plan;
   Csr<T> csr;
-  T* accd;  // [W]: the disparity-gradient sums of the row
-  TapBlock<L>* taps;
+  void* taps;  // TapBlock<V>[W / L]
   Window* wins;
   Slot<L, T>* slots;
 };
@@ -429,13 +462,11 @@ int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
   sc->plan.wb = reinterpret_cast<T*>(take(W * sizeof(T)));
   sc->plan.ga = reinterpret_cast<T*>(take(W * sizeof(T)));
   sc->plan.gb = reinterpret_cast<T*>(take(W * sizeof(T)));
-  sc->taps = reinterpret_cast<TapBlock<L>*>(take(nblk * sizeof(TapBlock<L>)));
+  sc->taps = take(nblk * tap_block_bytes<T>());
   sc->csr = Csr<T>{};
-  sc->accd = nullptr;
   sc->wins = nullptr;
   sc->slots = nullptr;
   if (backward) {
-    sc->accd = reinterpret_cast<T*>(take(W * sizeof(T)));
     sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
     sc->csr.cur = reinterpret_cast<int64_t*>(take(W * 8));
     sc->csr.src = reinterpret_cast<int64_t*>(take(2 * W * 8));
@@ -455,17 +486,109 @@ int64_t scratch_bytes(const Shape& s, int64_t elem_size, bool backward) {
   return carve(s, backward, nullptr, &sc);
 }
 
-// The next channel's row is H * W elements away, on another page, where the hardware
-// prefetcher would start cold: each block fetches its line of that row ahead of time.
+// Outputs far larger than the caches are written with streaming stores: no read for
+// ownership of lines that are about to be overwritten whole (a third of the forward's
+// memory traffic). Smaller ones stay in cache for whatever reads them next.
+constexpr int64_t kStreamBytes = int64_t(16) << 20;
+
 template <class T, int L>
-inline void prefetch_line(const T* next_row, int64_t k, int rw) {
-  if (L * sizeof(T) >= 64 || k % (64 / (L * sizeof(T))) == 0) {
-    if (rw) __builtin_prefetch(next_row + k * L, 1, 3);
-    else __builtin_prefetch(next_row + k * L, 0, 3);
+inline bool streams(const Shape& s, const T* base) {
+  return s.B * s.C * s.H * s.W * int64_t(sizeof(T)) >= kStreamBytes && s.W % L == 0 &&
+         reinterpret_cast<uintptr_t>(base) % (L * sizeof(T)) == 0;
+}
+
+inline void fence_streams() {
+#if ES_WARP_SIMD
+  _mm_sfence();  // streaming stores are weakly ordered: publish them before returning
+#endif
+}
+
+// The SIMD rows run block-outer, channel-inner: a block's indices and weights stay in
+// registers for all C channels, whose rows are H * W elements apart. The hardware
+// prefetcher cannot follow C interleaved streams, so each channel fetches its line
+// kAhead blocks ahead (into the next row, which follows in memory, near the row end).
+constexpr int64_t kAhead = 4;
+
+template <class T>
+inline void prefetch_read(const T* base, int64_t at, int64_t size) {
+  if (at < size) __builtin_prefetch(base + at, 0, 3);
+}
+template <class T>
+inline void prefetch_write(T* base, int64_t at, int64_t size) {
+  if (at < size) __builtin_prefetch(base + at, 1, 3);
+}
+
+// One work item's rows for a group of channels.
+template <class T>
+struct Rows {
+  int64_t C, W, HW;  // channels in the group, row length, channel stride
+  int64_t start;     // offset of the group's first row in the tensors
+  int64_t size;      // elements in each [B, C, H, W] tensor (prefetch bound)
+  bool first;        // the group starts at channel 0 (disparity-gradient sums start at 0)
+};
+
+// Channels are walked in groups of kGroup per block: the group's lines of one block
+// share an L1 set when the channel stride is a multiple of 4 KB (any W * H * 4 that is),
+// so a group must stay well within the 12 ways.
+#ifndef ES_WARP_GROUP
+#define ES_WARP_GROUP 4
+#endif
+constexpr int64_t kGroup = ES_WARP_GROUP;
+
+template <class V, bool kFull, bool kStream>
+void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const typename V::T* F,
+                   typename V::T* out, int64_t x) {
+  using T = typename V::T;
+  constexpr int L = V::L;
+  const typename V::I r0 = blk.rel0, r1 = blk.rel1;
+  const typename V::V wa = V::load(blk.wa), wb = V::load(blk.wb);
+  const int64_t base = blk.win.base;
+  for (int64_t c = 0; c < r.C; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    prefetch_read(F, row + base + kAhead * L, r.size);
+    if (!kStream) prefetch_write(out, row + x + kAhead * L, r.size);
+    typename V::V lo, hi;
+    if (kFull) {
+      lo = V::load(F + row + base);
+      hi = V::load(F + row + base + L);
+    } else {
+      load_window<V>(F + row, blk.win, lo, hi);
+    }
+    const typename V::V o = V::fmadd(wa, V::perm2(lo, r0, hi), V::mul(wb, V::perm2(lo, r1, hi)));
+    T* dst = out + row + x;
+    if (kStream) {
+      V::stream(dst, o);
+    } else {
+      V::store(dst, o);
+    }
   }
 }
 
-// ---------------------------------------------------------------------------
+template <class V, bool kStream>
+void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
+                      const TapBlock<V>* blocks, const typename V::T* F, typename V::T* out) {
+  constexpr int L = V::L;
+  const int64_t nblk = r.W / L;
+  for (int64_t k = 0; k < nblk; ++k) {
+    const TapBlock<V>& blk = blocks[k];
+    const int64_t x = k * L;
+    if (blk.win.n < 0) {
+      for (int64_t c = 0; c < r.C; ++c) {
+        const int64_t row = r.start + c * r.HW;
+        forward_range(plan, F + row, out + row, x, x + L);
+      }
+    } else if (blk.win.avail == 2 * L) {
+      forward_block<V, true, kStream>(r, blk, F, out, x);
+    } else {
+      forward_block<V, false, kStream>(r, blk, F, out, x);
+    }
+  }
+  for (int64_t c = 0; c < r.C; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    forward_range(plan, F + row, out + row, nblk * L, r.W);
+  }
+}
+
 template <class T>
 void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
   using V = typename Simd<T>::type;
@@ -473,36 +596,147 @@ void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin,
   Scratch<T, L> sc;
   carve(s, false, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
-  const int64_t nblk = L > 1 ? W / L : 0;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
     plan_row(s, p.disparity + item * W, sc.plan, p.mask ? p.mask + item * W : nullptr);
-    if constexpr (L > 1) plan_tap_blocks<L>(sc.plan, W, sc.taps);
-    for (int64_t c = 0; c < C; ++c) {
-      const int64_t off = ((b * C + c) * H + y) * W;
-      const T* F = p.features + off;
-      T* out = p.out + off;
-      const int64_t ahead = c + 1 < C ? HW : 0;
-      if constexpr (L > 1) {
-        for (int64_t k = 0; k < nblk; ++k) {
-          const TapBlock<L>& blk = sc.taps[k];
-          const int64_t x = k * L;
-          prefetch_line<T, L>(F + ahead, k, 0);
-          prefetch_line<T, L>(out + ahead, k, 1);
-          if (blk.win.n < 0) {
-            forward_range(sc.plan, F, out, x, x + L);
-            continue;
-          }
-          typename V::V lo, hi;
-          load_window<V>(F, blk.win, lo, hi);
-          const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
-          const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
-          V::store(out + x, V::fmadd(V::load(sc.plan.wa + x), fa,
-                                     V::mul(V::load(sc.plan.wb + x), fb)));
+    const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
+    if constexpr (L > 1) {
+      TapBlock<V>* blocks = static_cast<TapBlock<V>*>(sc.taps);
+      plan_tap_blocks<V>(sc.plan, W, blocks);
+      const bool nt = streams<T, L>(s, p.out);
+      for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
+        const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
+                         c0 == 0};
+        if (nt) {
+          forward_row_simd<V, true>(rg, sc.plan, blocks, p.features, p.out);
+        } else {
+          forward_row_simd<V, false>(rg, sc.plan, blocks, p.features, p.out);
         }
       }
-      forward_range(sc.plan, F, out, nblk * L, W);
+    } else {
+      for (int64_t c = 0; c < C; ++c) {
+        const int64_t row = r.start + c * HW;
+        forward_range(sc.plan, p.features + row, p.out + row, 0, W);
+      }
     }
+  }
+  fence_streams();
+}
+
+// Disparity gradient of block k, summed over channels c = 0, 1, ... in a register.
+template <class V>
+void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
+                 const TapBlock<V>& blk, const typename V::T* F, const typename V::T* g,
+                 typename V::T* gd, int64_t x) {
+  constexpr int L = V::L;
+  const typename V::I r0 = blk.rel0, r1 = blk.rel1;
+  const typename V::V ga = V::load(plan.ga + x), gb = V::load(plan.gb + x);
+  const int64_t base = blk.win.base;
+  typename V::V acc = r.first ? V::zero() : V::load(gd + x);
+  for (int64_t c = 0; c < r.C; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    prefetch_read(F, row + base + kAhead * L, r.size);
+    typename V::V lo, hi;
+    load_window<V>(F + row, blk.win, lo, hi);
+    const typename V::V slope = V::fmadd(ga, V::perm2(lo, r0, hi), V::mul(gb, V::perm2(lo, r1, hi)));
+    acc = V::fmadd(V::load(g + row + x), slope, acc);
+  }
+  V::store(gd + x, acc);
+}
+
+// The same sums for lanes [xb, xe) in scalar code (blocks whose taps do not fit, tail).
+template <class T>
+void slope_lanes(const Rows<T>& r, const Plan<T>& plan, const T* F, const T* g, T* gd,
+                 int64_t xb, int64_t xe) {
+  for (int64_t x = xb; x < xe; ++x) {
+    T acc = r.first ? T(0) : gd[x];
+    for (int64_t c = 0; c < r.C; ++c) {
+      const int64_t row = r.start + c * r.HW;
+      acc += g[row + x] * (plan.ga[x] * F[row + plan.i0[x]] + plan.gb[x] * F[row + plan.i1[x]]);
+    }
+    gd[x] = acc;
+  }
+}
+
+// Feature gradient of block k: N slots, each a masked permute of the g window.
+template <class V, int N, bool kStream>
+void gather_block(const Rows<typename V::T>& r, const Window& win,
+                  const Slot<V::L, typename V::T>* sl, const typename V::T* g,
+                  typename V::T* gf, int64_t x) {
+  constexpr int L = V::L;
+  typename V::V w[N];
+  typename V::I idx[N];
+  uint32_t mask[N];
+  for (int j = 0; j < N; ++j) {
+    w[j] = V::load(sl[j].w);
+    idx[j] = V::idx(sl[j].idx);
+    mask[j] = sl[j].mask;
+  }
+  for (int64_t c = 0; c < r.C; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    prefetch_read(g, row + win.base + kAhead * L, r.size);
+    if (!kStream) prefetch_write(gf, row + x + kAhead * L, r.size);
+    typename V::V lo, hi;
+    load_window<V>(g + row, win, lo, hi);
+    typename V::V acc = V::mul(w[0], V::perm2z(mask[0], lo, idx[0], hi));
+    for (int j = 1; j < N; ++j) acc = V::fmadd(w[j], V::perm2z(mask[j], lo, idx[j], hi), acc);
+    if (kStream) {
+      V::stream(gf + row + x, acc);
+    } else {
+      V::store(gf + row + x, acc);
+    }
+  }
+}
+
+template <class V, bool kStream>
+void gather_block_n(const Rows<typename V::T>& r, const Window& win,
+                    const Slot<V::L, typename V::T>* sl, const typename V::T* g,
+                    typename V::T* gf, int64_t x) {
+  static_assert(kMaxSlots == 6, "one case per slot count");
+  switch (win.n) {
+    case 1: gather_block<V, 1, kStream>(r, win, sl, g, gf, x); break;
+    case 2: gather_block<V, 2, kStream>(r, win, sl, g, gf, x); break;
+    case 3: gather_block<V, 3, kStream>(r, win, sl, g, gf, x); break;
+    case 4: gather_block<V, 4, kStream>(r, win, sl, g, gf, x); break;
+    case 5: gather_block<V, 5, kStream>(r, win, sl, g, gf, x); break;
+    default: gather_block<V, 6, kStream>(r, win, sl, g, gf, x); break;
+  }
+}
+
+template <class V, bool kStream>
+void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T, V::L>& sc,
+                       const Pointers<typename V::T>& p, typename V::T* gd) {
+  using T = typename V::T;
+  constexpr int L = V::L;
+  const int64_t nblk = r.W / L;
+  const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
+  for (int64_t k = 0; k < nblk; ++k) {
+    const int64_t x = k * L;
+    if (gd) {
+      if (taps[k].win.n < 0) {
+        slope_lanes(r, sc.plan, p.features, p.grad_out, gd, x, x + L);
+      } else {
+        slope_block<V>(r, sc.plan, taps[k], p.features, p.grad_out, gd, x);
+      }
+    }
+    if (p.grad_features) {
+      const Window& win = sc.wins[k];
+      T* gf = p.grad_features;
+      for (int64_t c = 0; win.n <= 0 && c < r.C; ++c) {
+        const int64_t row = r.start + c * r.HW;
+        if (win.n < 0) {
+          scatter_range(sc.csr, p.grad_out + row, gf + row, x, x + L);
+        } else {
+          V::store(gf + row + x, V::zero());
+        }
+      }
+      if (win.n > 0) gather_block_n<V, kStream>(r, win, sc.slots + k * kMaxSlots, p.grad_out, gf, x);
+    }
+  }
+  if (gd) slope_lanes(r, sc.plan, p.features, p.grad_out, gd, nblk * L, r.W);
+  for (int64_t c = 0; p.grad_features && c < r.C; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    scatter_range(sc.csr, p.grad_out + row, p.grad_features + row, nblk * L, r.W);
   }
 }
 
@@ -513,70 +747,37 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
   Scratch<T, L> sc;
   carve(s, true, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
-  const int64_t nblk = L > 1 ? W / L : 0;
   const bool need_f = p.grad_features != nullptr, need_d = p.grad_disparity != nullptr;
-  T* accd = sc.accd;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
     plan_row(s, p.disparity + item * W, sc.plan, static_cast<T*>(nullptr));
     if (need_f) plan_csr(sc.plan, W, sc.csr);
+    const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
+    T* gd = need_d ? p.grad_disparity + item * W : nullptr;
     if constexpr (L > 1) {
-      if (need_d) plan_tap_blocks<L>(sc.plan, W, sc.taps);
+      if (need_d) plan_tap_blocks<V>(sc.plan, W, static_cast<TapBlock<V>*>(sc.taps));
       if (need_f) plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
-    }
-    if (need_d) std::memset(accd, 0, W * sizeof(T));
-    // Channels in order: the disparity gradient sums over c = 0, 1, ... in a fixed order.
-    for (int64_t c = 0; c < C; ++c) {
-      const int64_t off = ((b * C + c) * H + y) * W;
-      const T* g = p.grad_out + off;
-      const T* F = need_d ? p.features + off : nullptr;
-      T* gf = need_f ? p.grad_features + off : nullptr;
-      const int64_t ahead = c + 1 < C ? HW : 0;
-      if constexpr (L > 1) {
-        for (int64_t k = 0; k < nblk; ++k) {
-          const int64_t x = k * L;
-          prefetch_line<T, L>(g + ahead, k, 0);
-          if (need_d) {
-            prefetch_line<T, L>(F + ahead, k, 0);
-            const TapBlock<L>& blk = sc.taps[k];
-            if (blk.win.n < 0) {
-              slope_range(sc.plan, F, g, accd, x, x + L);
-            } else {
-              typename V::V lo, hi;
-              load_window<V>(F, blk.win, lo, hi);
-              const typename V::V fa = V::perm2(lo, V::idx(blk.rel0), hi);
-              const typename V::V fb = V::perm2(lo, V::idx(blk.rel1), hi);
-              const typename V::V slope = V::fmadd(V::load(sc.plan.ga + x), fa,
-                                                   V::mul(V::load(sc.plan.gb + x), fb));
-              V::store(accd + x, V::fmadd(V::load(g + x), slope, V::load(accd + x)));
-            }
-          }
-          if (need_f) {
-            prefetch_line<T, L>(gf + ahead, k, 1);
-            const Window& win = sc.wins[k];
-            if (win.n < 0) {
-              scatter_range(sc.csr, g, gf, x, x + L);
-            } else {
-              typename V::V acc = V::zero();
-              if (win.n > 0) {
-                typename V::V lo, hi;
-                load_window<V>(g, win, lo, hi);
-                const Slot<L, T>* sl = sc.slots + k * kMaxSlots;
-                for (int j = 0; j < win.n; ++j) {
-                  acc = V::fmadd(V::load(sl[j].w), V::perm2z(sl[j].mask, lo, V::idx(sl[j].idx), hi),
-                                 acc);
-                }
-              }
-              V::store(gf + x, acc);
-            }
-          }
+      const bool nt = need_f && streams<T, L>(s, p.grad_features);
+      if (C == 0 && gd) std::memset(gd, 0, W * sizeof(T));
+      // Groups in channel order: each disparity-gradient lane sums c = 0, 1, ... in turn.
+      for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
+        const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
+                         c0 == 0};
+        if (nt) {
+          backward_row_simd<V, true>(rg, sc, p, gd);
+        } else {
+          backward_row_simd<V, false>(rg, sc, p, gd);
         }
       }
-      if (need_d) slope_range(sc.plan, F, g, accd, nblk * L, W);
-      if (need_f) scatter_range(sc.csr, g, gf, nblk * L, W);
+    } else {
+      if (need_d) slope_lanes(r, sc.plan, p.features, p.grad_out, gd, 0, W);
+      for (int64_t c = 0; need_f && c < C; ++c) {
+        const int64_t row = r.start + c * HW;
+        scatter_range(sc.csr, p.grad_out + row, p.grad_features + row, 0, W);
+      }
     }
-    if (need_d) std::memcpy(p.grad_disparity + item * W, accd, W * sizeof(T));
   }
+  fence_streams();
 }
 
 }  // namespace
