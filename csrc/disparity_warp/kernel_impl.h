@@ -55,10 +55,10 @@ struct Plan {
 };
 
 template <class T>
-void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask) {
+void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask, int64_t xb = 0) {
   const int64_t W = s.W;
   const T last = T(W - 1);
-  for (int64_t x = 0; x < W; ++x) {
+  for (int64_t x = xb; x < W; ++x) {
     T xs = T(x) - disp[x];
     bool valid, slope;  // slope: the position moves with the disparity (not clamped)
     if (s.border) {
@@ -144,6 +144,22 @@ inline void scatter_range(const Csr<T>& q, const T* g, T* gf, int64_t tb, int64_
 }
 
 // ---------------------------------------------------------------------------
+// A window of 2L elements of a row starting at `base`; `avail` of them are inside it.
+struct Window {
+  int64_t base;
+  int32_t avail;  // min(W - base, 2L)
+  int32_t n;      // forward blocks: 1 if the block fits; feature-gradient blocks: slots
+                  // (0: all zero), or -1: run the scalar code
+};
+
+inline Window make_window(int64_t lo, int64_t hi, int64_t W, int L) {
+  Window win;
+  win.base = lo;
+  win.avail = static_cast<int32_t>(W - lo < 2 * L ? W - lo : 2 * L);
+  win.n = hi - lo < 2 * L ? 1 : -1;
+  return win;
+}
+
 // SIMD traits: V::L lanes; a window of 2L elements is held in two registers (lo, hi)
 // and indexed with window positions stored as bytes.
 struct NoSimd {
@@ -179,6 +195,67 @@ struct VecF {
   static V perm2z(uint32_t m, V lo, I i, V hi) {
     return _mm512_maskz_permutex2var_ps(static_cast<__mmask16>(m), lo, i, hi);
   }
+  static constexpr bool kVectorPlan = true;
+
+  // The plan of lanes x .. x + 15 (plan_row's arithmetic, lane-parallel; W < 2^24 so
+  // every position is exact) and their block window, in one pass.
+  template <class Block>
+  static void plan(const Shape& s, const T* disp, int64_t x, const Plan<T>& p, T* mask,
+                   Block& b) {
+    const V zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f);
+    const V last = _mm512_set1_ps(float(s.W - 1));
+    const V iota = _mm512_setr_ps(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    V xs = _mm512_sub_ps(_mm512_add_ps(_mm512_set1_ps(float(x)), iota), _mm512_loadu_ps(disp + x));
+    __mmask16 valid, slope;
+    if (s.border) {
+      valid = _mm512_cmp_ps_mask(_mm512_sub_ps(xs, xs), zero, _CMP_EQ_OQ);  // finite
+      slope = valid & _mm512_cmp_ps_mask(xs, zero, _CMP_GT_OQ) &
+              _mm512_cmp_ps_mask(xs, last, _CMP_LT_OQ);
+      xs = _mm512_min_ps(_mm512_max_ps(xs, zero), last);
+    } else {
+      valid = _mm512_cmp_ps_mask(xs, _mm512_set1_ps(-1.0f), _CMP_GE_OQ) &
+              _mm512_cmp_ps_mask(xs, _mm512_set1_ps(float(s.W)), _CMP_LT_OQ);
+      slope = valid;
+    }
+    xs = _mm512_maskz_mov_ps(valid, xs);  // nothing else reaches the integer conversion
+    if (mask) {
+      const __mmask16 in = valid & _mm512_cmp_ps_mask(xs, zero, _CMP_GE_OQ) &
+                           _mm512_cmp_ps_mask(xs, last, _CMP_LE_OQ);
+      _mm512_storeu_ps(mask + x, _mm512_maskz_mov_ps(in, one));
+    }
+    const V fl = _mm512_roundscale_ps(xs, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+    const V w = _mm512_sub_ps(xs, fl);
+    const I x0 = _mm512_cvttps_epi32(fl);  // in [-1, W - 1]
+    const I x1 = _mm512_add_epi32(x0, _mm512_set1_epi32(1));
+    const __mmask16 v0 = valid & _mm512_cmpge_epi32_mask(x0, _mm512_setzero_si512());
+    const __mmask16 v1 = valid & _mm512_cmplt_epi32_mask(x1, _mm512_set1_epi32(int(s.W)));
+    const I i0 = _mm512_maskz_mov_epi32(v0, x0);
+    const I i1 = _mm512_mask_mov_epi32(_mm512_maskz_mov_epi32(valid, _mm512_set1_epi32(int(s.W - 1))),
+                                       v1, x1);
+    const V wa = _mm512_maskz_sub_ps(v0, one, w), wb = _mm512_maskz_mov_ps(v1, w);
+    _mm512_storeu_ps(p.wa + x, wa);
+    _mm512_storeu_ps(p.wb + x, wb);
+    _mm512_storeu_ps(p.ga + x, _mm512_maskz_mov_ps(slope & v0, one));
+    _mm512_storeu_ps(p.gb + x, _mm512_maskz_mov_ps(slope & v1, _mm512_set1_ps(-1.0f)));
+    _mm512_storeu_si512(p.i0 + x, _mm512_cvtepi32_epi64(_mm512_castsi512_si256(i0)));
+    _mm512_storeu_si512(p.i0 + x + 8, _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(i0, 1)));
+    _mm512_storeu_si512(p.i1 + x, _mm512_cvtepi32_epi64(_mm512_castsi512_si256(i1)));
+    _mm512_storeu_si512(p.i1 + x + 8, _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(i1, 1)));
+    // Lanes reading a tap for the output or a gradient (reads_taps).
+    const __mmask16 reads = _mm512_cmp_ps_mask(wa, zero, _CMP_NEQ_UQ) |
+                            _mm512_cmp_ps_mask(wb, zero, _CMP_NEQ_UQ) | (slope & (v0 | v1));
+    int64_t lo = 0, hi = 0;
+    if (reads) {
+      lo = _mm512_mask_reduce_min_epi32(reads, i0);
+      hi = _mm512_mask_reduce_max_epi32(reads, i1);
+    }
+    b.win = make_window(lo, hi, s.W, L);
+    const I base = _mm512_set1_epi32(int(lo));
+    b.rel0 = _mm512_maskz_sub_epi32(reads, i0, base);
+    b.rel1 = _mm512_maskz_sub_epi32(reads, i1, base);
+    _mm512_storeu_ps(b.wa, wa);
+    _mm512_storeu_ps(b.wb, wb);
+  }
 };
 struct VecD {
   static constexpr int L = 8;
@@ -206,6 +283,62 @@ struct VecD {
   static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_pd(lo, i, hi); }
   static V perm2z(uint32_t m, V lo, I i, V hi) {
     return _mm512_maskz_permutex2var_pd(static_cast<__mmask8>(m), lo, i, hi);
+  }
+  static constexpr bool kVectorPlan = true;
+
+  template <class Block>
+  static void plan(const Shape& s, const T* disp, int64_t x, const Plan<T>& p, T* mask,
+                   Block& b) {
+    const V zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
+    const V last = _mm512_set1_pd(double(s.W - 1));
+    const V iota = _mm512_setr_pd(0, 1, 2, 3, 4, 5, 6, 7);
+    V xs = _mm512_sub_pd(_mm512_add_pd(_mm512_set1_pd(double(x)), iota), _mm512_loadu_pd(disp + x));
+    __mmask8 valid, slope;
+    if (s.border) {
+      valid = _mm512_cmp_pd_mask(_mm512_sub_pd(xs, xs), zero, _CMP_EQ_OQ);
+      slope = valid & _mm512_cmp_pd_mask(xs, zero, _CMP_GT_OQ) &
+              _mm512_cmp_pd_mask(xs, last, _CMP_LT_OQ);
+      xs = _mm512_min_pd(_mm512_max_pd(xs, zero), last);
+    } else {
+      valid = _mm512_cmp_pd_mask(xs, _mm512_set1_pd(-1.0), _CMP_GE_OQ) &
+              _mm512_cmp_pd_mask(xs, _mm512_set1_pd(double(s.W)), _CMP_LT_OQ);
+      slope = valid;
+    }
+    xs = _mm512_maskz_mov_pd(valid, xs);
+    if (mask) {
+      const __mmask8 in = valid & _mm512_cmp_pd_mask(xs, zero, _CMP_GE_OQ) &
+                          _mm512_cmp_pd_mask(xs, last, _CMP_LE_OQ);
+      _mm512_storeu_pd(mask + x, _mm512_maskz_mov_pd(in, one));
+    }
+    const V fl = _mm512_roundscale_pd(xs, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+    const V w = _mm512_sub_pd(xs, fl);
+    const I x0 = _mm512_cvttpd_epi64(fl);
+    const I x1 = _mm512_add_epi64(x0, _mm512_set1_epi64(1));
+    const __mmask8 v0 = valid & _mm512_cmpge_epi64_mask(x0, _mm512_setzero_si512());
+    const __mmask8 v1 = valid & _mm512_cmplt_epi64_mask(x1, _mm512_set1_epi64(s.W));
+    const I i0 = _mm512_maskz_mov_epi64(v0, x0);
+    const I i1 = _mm512_mask_mov_epi64(_mm512_maskz_mov_epi64(valid, _mm512_set1_epi64(s.W - 1)),
+                                       v1, x1);
+    const V wa = _mm512_maskz_sub_pd(v0, one, w), wb = _mm512_maskz_mov_pd(v1, w);
+    _mm512_storeu_pd(p.wa + x, wa);
+    _mm512_storeu_pd(p.wb + x, wb);
+    _mm512_storeu_pd(p.ga + x, _mm512_maskz_mov_pd(slope & v0, one));
+    _mm512_storeu_pd(p.gb + x, _mm512_maskz_mov_pd(slope & v1, _mm512_set1_pd(-1.0)));
+    _mm512_storeu_si512(p.i0 + x, i0);
+    _mm512_storeu_si512(p.i1 + x, i1);
+    const __mmask8 reads = _mm512_cmp_pd_mask(wa, zero, _CMP_NEQ_UQ) |
+                           _mm512_cmp_pd_mask(wb, zero, _CMP_NEQ_UQ) | (slope & (v0 | v1));
+    int64_t lo = 0, hi = 0;
+    if (reads) {
+      lo = _mm512_mask_reduce_min_epi64(reads, i0);
+      hi = _mm512_mask_reduce_max_epi64(reads, i1);
+    }
+    b.win = make_window(lo, hi, s.W, L);
+    const I base = _mm512_set1_epi64(lo);
+    b.rel0 = _mm512_maskz_sub_epi64(reads, i0, base);
+    b.rel1 = _mm512_maskz_sub_epi64(reads, i1, base);
+    _mm512_storeu_pd(b.wa, wa);
+    _mm512_storeu_pd(b.wb, wb);
   }
 };
 #elif ES_WARP_SIMD == 2
@@ -239,6 +372,7 @@ struct VecF {
     return _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, i), _mm256_permutevar8x32_ps(hi, i),
                             _mm256_castsi256_ps(_mm256_slli_epi32(i, 28)));
   }
+  static constexpr bool kVectorPlan = false;
   static V perm2z(uint32_t m, V lo, I i, V hi) {
     const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     const __m256i keep =
@@ -281,6 +415,7 @@ struct VecD {
   static V perm2(V lo, I i, V hi) {
     return _mm256_castps_pd(VecF::perm2(_mm256_castpd_ps(lo), i, _mm256_castpd_ps(hi)));
   }
+  static constexpr bool kVectorPlan = false;
   static V perm2z(uint32_t m, V lo, I i, V hi) {
     const __m256i bits = _mm256_setr_epi64x(1, 2, 4, 8);
     const __m256i keep =
@@ -305,14 +440,6 @@ struct Simd<double> {
 };
 #endif
 
-// A window of 2L elements of a row starting at `base`; `avail` of them are inside it.
-struct Window {
-  int64_t base;
-  int32_t avail;  // min(W - base, 2L)
-  int32_t n;      // forward blocks: 1 if the block fits; feature-gradient blocks: slots
-                  // (0: all zero), or -1: run the scalar code
-};
-
 // Forward / disparity-gradient block: lane l reads window positions rel0[l], rel1[l]
 // (kept as the permute's index registers) with weights wa[l], wb[l].
 template <class V>
@@ -331,13 +458,6 @@ struct Slot {
   uint32_t mask;  // lanes with an entry in this slot
 };
 
-inline Window make_window(int64_t lo, int64_t hi, int64_t W, int L) {
-  Window win;
-  win.base = lo;
-  win.avail = static_cast<int32_t>(W - lo < 2 * L ? W - lo : 2 * L);
-  win.n = hi - lo < 2 * L ? 1 : -1;
-  return win;
-}
 
 template <class T>
 inline bool reads_taps(const Plan<T>& p, int64_t x) {
@@ -370,6 +490,22 @@ void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<V>* blocks) {
     V::encode(rel0, &b.rel0);
     V::encode(rel1, &b.rel1);
   }
+}
+
+// The row's plan and its tap blocks: lane-parallel where the ISA has a vector plan.
+template <class V, class T>
+void plan_row_blocks(const Shape& s, const T* disp, const Plan<T>& p, T* mask,
+                     TapBlock<V>* taps) {
+  if constexpr (V::kVectorPlan) {
+    if (s.W < (int64_t(1) << 24)) {
+      const int64_t nblk = s.W / V::L;
+      for (int64_t k = 0; k < nblk; ++k) V::plan(s, disp, k * V::L, p, mask, taps[k]);
+      plan_row(s, disp, p, mask, nblk * V::L);
+      return;
+    }
+  }
+  plan_row(s, disp, p, mask);
+  plan_tap_blocks<V>(p, s.W, taps);
 }
 
 // Slot s of target t holds its s-th CSR entry: the same terms in the same order as
@@ -598,11 +734,11 @@ void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin,
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
-    plan_row(s, p.disparity + item * W, sc.plan, p.mask ? p.mask + item * W : nullptr);
+    T* mask = p.mask ? p.mask + item * W : nullptr;
     const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
     if constexpr (L > 1) {
       TapBlock<V>* blocks = static_cast<TapBlock<V>*>(sc.taps);
-      plan_tap_blocks<V>(sc.plan, W, blocks);
+      plan_row_blocks<V>(s, p.disparity + item * W, sc.plan, mask, blocks);
       const bool nt = streams<T, L>(s, p.out);
       for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
         const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
@@ -614,6 +750,7 @@ void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin,
         }
       }
     } else {
+      plan_row(s, p.disparity + item * W, sc.plan, mask);
       for (int64_t c = 0; c < C; ++c) {
         const int64_t row = r.start + c * HW;
         forward_range(sc.plan, p.features + row, p.out + row, 0, W);
@@ -750,13 +887,16 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
   const bool need_f = p.grad_features != nullptr, need_d = p.grad_disparity != nullptr;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
-    plan_row(s, p.disparity + item * W, sc.plan, static_cast<T*>(nullptr));
-    if (need_f) plan_csr(sc.plan, W, sc.csr);
+    const T* disp = p.disparity + item * W;
     const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
     T* gd = need_d ? p.grad_disparity + item * W : nullptr;
     if constexpr (L > 1) {
-      if (need_d) plan_tap_blocks<V>(sc.plan, W, static_cast<TapBlock<V>*>(sc.taps));
-      if (need_f) plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
+      plan_row_blocks<V>(s, disp, sc.plan, static_cast<T*>(nullptr),
+                         static_cast<TapBlock<V>*>(sc.taps));
+      if (need_f) {
+        plan_csr(sc.plan, W, sc.csr);
+        plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
+      }
       const bool nt = need_f && streams<T, L>(s, p.grad_features);
       if (C == 0 && gd) std::memset(gd, 0, W * sizeof(T));
       // Groups in channel order: each disparity-gradient lane sums c = 0, 1, ... in turn.
@@ -770,6 +910,8 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
         }
       }
     } else {
+      plan_row(s, disp, sc.plan, static_cast<T*>(nullptr));
+      if (need_f) plan_csr(sc.plan, W, sc.csr);
       if (need_d) slope_lanes(r, sc.plan, p.features, p.grad_out, gd, 0, W);
       for (int64_t c = 0; need_f && c < C; ++c) {
         const int64_t row = r.start + c * HW;
