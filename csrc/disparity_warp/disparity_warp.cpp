@@ -6,6 +6,7 @@
 #include <ATen/ops/empty.h>
 #include <torch/library.h>
 
+#include <atomic>
 #include <cstdint>
 #include <cstdlib>
 #include <string>
@@ -63,20 +64,30 @@ void advise_huge_pages(const at::Tensor& t) {
 
 const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
 
-// Rows are the work items; a chunk of rows should carry at least ~32k elements of work
-// so that the per-chunk scratch and thread hand-off stay negligible.
-int64_t grain(const Shape& s) {
-  const int64_t per_row = (s.C + 1) * s.W;
-  return per_row >= 32768 ? 1 : 32768 / (per_row > 0 ? per_row : 1);
-}
-
+// Rows are the work items. Threads take chunks of rows from a shared counter instead of
+// a fixed split, so a thread slowed down (a busy core) does not hold the others up;
+// every row is computed the same way whichever thread takes it, so results do not
+// depend on the schedule. A chunk carries ~64k elements of work, and there are at
+// least ~8 chunks per thread.
 template <class T, class Fn>
 void run_rows(const Shape& s, bool backward, Fn kernel, const Pointers<T>& p) {
   const Kernels& k = kernels();
   const int64_t bytes = k.scratch_bytes(s, sizeof(T), backward);
-  at::parallel_for(0, s.B * s.H, grain(s), [&](int64_t begin, int64_t end) {
+  const int64_t rows = s.B * s.H, threads = at::get_num_threads();
+  const int64_t per_row = (s.C + 1) * s.W;
+  int64_t chunk = (int64_t(1) << 16) / (per_row > 0 ? per_row : 1);
+  const int64_t spread = rows / (8 * threads);
+  chunk = chunk > spread ? spread : chunk;
+  chunk = chunk < 1 ? 1 : chunk;
+  std::atomic<int64_t> next{0};
+  const int64_t workers = (rows + chunk - 1) / chunk < threads ? (rows + chunk - 1) / chunk : threads;
+  at::parallel_for(0, workers, 1, [&](int64_t, int64_t) {
     at::Tensor scratch = at::empty({bytes}, at::TensorOptions().dtype(at::kByte));
-    kernel(s, p, scratch.data_ptr(), begin, end);
+    for (;;) {
+      const int64_t begin = next.fetch_add(chunk);
+      if (begin >= rows) break;
+      kernel(s, p, scratch.data_ptr(), begin, begin + chunk < rows ? begin + chunk : rows);
+    }
   });
 }
 
