@@ -81,8 +81,10 @@ void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask, int64_t 
     }
     const T fl = floor_(xs);
     const T w = xs - fl;
-    const int64_t x0 = static_cast<int64_t>(fl);  // in [-1, W - 1]
-    const bool v0 = x0 >= 0, v1 = x0 + 1 < W;
+    // x0 is in [-1, W - 1], except that for float and W > 2^24 T(W - 1) can round up:
+    // both taps are range-checked, so no rounding ever yields an index outside the row.
+    const int64_t x0 = static_cast<int64_t>(fl);
+    const bool v0 = x0 >= 0 && x0 < W, v1 = x0 + 1 >= 0 && x0 + 1 < W;
     p.i0[x] = v0 ? x0 : 0;
     p.i1[x] = v1 ? x0 + 1 : W - 1;
     p.wa[x] = v0 ? T(1) - w : T(0);
@@ -161,7 +163,9 @@ inline Window make_window(int64_t lo, int64_t hi, int64_t W, int L) {
 }
 
 // SIMD traits: V::L lanes; a window of 2L elements is held in two registers (lo, hi)
-// and indexed with window positions stored as bytes.
+// and read with two-source permutes. idx() expands window positions stored as bytes
+// (feature-gradient slots), encode() writes them as an index register (tap blocks);
+// plan() (AVX-512 only, kVectorPlan) is plan_row + plan_tap_blocks for one block.
 struct NoSimd {
   static constexpr int L = 1;
 };
@@ -344,6 +348,7 @@ struct VecD {
 #elif ES_WARP_SIMD == 2
 struct VecF {
   static constexpr int L = 8;
+  static constexpr bool kVectorPlan = false;
   using T = float;
   using V = __m256;
   using I = __m256i;
@@ -372,7 +377,6 @@ struct VecF {
     return _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, i), _mm256_permutevar8x32_ps(hi, i),
                             _mm256_castsi256_ps(_mm256_slli_epi32(i, 28)));
   }
-  static constexpr bool kVectorPlan = false;
   static V perm2z(uint32_t m, V lo, I i, V hi) {
     const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     const __m256i keep =
@@ -382,6 +386,7 @@ struct VecF {
 };
 struct VecD {
   static constexpr int L = 4;
+  static constexpr bool kVectorPlan = false;
   using T = double;
   using V = __m256d;
   using I = __m256i;  // 8 x int32: the float-lane pair (2k, 2k + 1) of each double k
@@ -415,7 +420,6 @@ struct VecD {
   static V perm2(V lo, I i, V hi) {
     return _mm256_castps_pd(VecF::perm2(_mm256_castpd_ps(lo), i, _mm256_castpd_ps(hi)));
   }
-  static constexpr bool kVectorPlan = false;
   static V perm2z(uint32_t m, V lo, I i, V hi) {
     const __m256i bits = _mm256_setr_epi64x(1, 2, 4, 8);
     const __m256i keep =
@@ -457,7 +461,6 @@ struct Slot {
   uint8_t idx[L];
   uint32_t mask;  // lanes with an entry in this slot
 };
-
 
 template <class T>
 inline bool reads_taps(const Plan<T>& p, int64_t x) {
