@@ -25,11 +25,12 @@ import torch.nn.functional as F
 from torch.profiler import ProfilerActivity, profile
 from torch.utils.flop_counter import FlopCounterMode
 
-from edgestereo.model import EdgeStereo
+from edgestereo.model import EdgeStereo, native_available
 from edgestereo.model.backend import RANGE_PREFIX, OpsBackend
 
 from _timing import median_ms
 
+MODEL_OPS = ("correlation1d", "disparity_warp", "edge_aware_smoothness")  # the step uses all three
 BACKWARD_EVENT = "autograd::engine::evaluate_function: "
 LAMBDA_R = {4: 0.6, 2: 0.8, 1: 1.0}  # the paper's RP_4 weights, coarse to fine
 LAMBDA_SM = {4: 0.06, 2: 0.08, 1: 0.1}
@@ -60,11 +61,11 @@ def ops_share(fn) -> float:
 
 
 def conv_gflop(model, left, right) -> float:
-    """Convolution GFLOP of one forward (counted on a reference-backend copy)."""
+    """Convolution GFLOP of one forward, counted on the meta device (no arithmetic)."""
     counter = FlopCounterMode(display=False)
-    probe = copy.deepcopy(model).set_ops("reference")
+    probe = copy.deepcopy(model).set_ops("reference").to("meta")
     with torch.no_grad(), counter:
-        probe(left, right)
+        probe(left.to("meta"), right.to("meta"))
     return counter.get_total_flops() / 1e9
 
 
@@ -96,7 +97,9 @@ def _row(op, size, impl, ms, spread, machine, share, gflop=None, ref_ms=None):
 def run(machine: dict, quick: bool = False) -> list[dict]:
     torch.manual_seed(0)
     rows = []
-    impls = ("reference", "native")  # reference first: native rows get the speedup
+    # Reference first: native rows get the speedup. Without the native ops (not built yet,
+    # or a missing op) the section still reports the reference.
+    impls = ("reference", "native") if native_available(MODEL_OPS)[0] else ("reference",)
 
     # -- training step, tiny preset ---------------------------------------------------
     h, w = (128, 256) if quick else (256, 512)
@@ -126,9 +129,10 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
                 with torch.no_grad():
                     model(left, right)
 
-            times[impl] = median_ms(fn, warmup=1, reps=3, max_seconds=30)
+            share = ops_share(fn)  # also the warm-up run: a forward here takes seconds
+            times[impl] = median_ms(fn, warmup=0, reps=3, max_seconds=30)
             rows.append(_row("model forward (full RP_4)", f"{h}x{w}", impl, *times[impl],
-                             machine, ops_share(fn), gflop,
+                             machine, share, gflop,
                              ref_ms=times["reference"][0] if impl == "native" else None))
     return rows
 
