@@ -10,6 +10,11 @@ Bytes counted (the minimum a warp must move, e = 4 bytes for float32):
 "% of limit" is the time those bytes take at the copy bandwidth measured in the same
 run (bench/_timing.py copy_gbps) over the measured time. grid_sample's time includes
 building its grid from the disparity (a user swapping it in has to).
+
+Every call returns fresh 67 MB outputs, which the OS must fault in and zero: on this VM
+that costs about as much as the warp itself (the kernel alone runs at copy speed).
+An allocator that keeps freed blocks (e.g. GLIBC_TUNABLES=glibc.malloc.mmap_threshold=
+1073741824:glibc.malloc.trim_threshold=4294967296) removes it for every implementation.
 """
 from __future__ import annotations
 
