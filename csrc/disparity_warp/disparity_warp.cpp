@@ -6,8 +6,15 @@
 #include <ATen/ops/empty.h>
 #include <torch/library.h>
 
+#include <atomic>
+#include <cstdint>
+#include <cstdlib>
 #include <string>
 #include <tuple>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 
 #include "common.h"
 #include "disparity_warp/kernel.h"
@@ -34,22 +41,53 @@ Shape check_args(const at::Tensor& features, const at::Tensor& disparity,
   return Shape{B, C, H, W, padding_mode == "border"};
 }
 
-const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
-
-// Rows are the work items; a chunk of rows should carry at least ~32k elements of work
-// so that the per-chunk scratch and thread hand-off stay negligible.
-int64_t grain(const Shape& s) {
-  const int64_t per_row = (s.C + 1) * s.W;
-  return per_row >= 32768 ? 1 : 32768 / (per_row > 0 ? per_row : 1);
+// A fresh output of tens of MB is faulted in 4 KB pages at its first write, which on
+// this VM costs more than the warp itself (a 64 MB clone takes twice a copy into an
+// existing tensor). Before the kernel touches such an output, ask for transparent huge
+// pages on its 2 MB-aligned interior: the hint torch's own THP_MEM_ALLOC_ENABLE=1 gives
+// every allocation. Only above 32 MB, glibc's largest mmap threshold, so the range is
+// the tensor's own mapping (freed with it) and never a part of the shared heap; the
+// kernel ignores the hint where THP is off. EDGESTEREO_NO_HUGEPAGES=1 turns it off.
+void advise_huge_pages(const at::Tensor& t) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  static const bool off = std::getenv("EDGESTEREO_NO_HUGEPAGES") != nullptr;
+  const uintptr_t huge = uintptr_t(2) << 20;
+  if (off || t.nbytes() < (size_t(32) << 20)) return;
+  const uintptr_t begin = reinterpret_cast<uintptr_t>(t.data_ptr());
+  const uintptr_t first = (begin + huge - 1) & ~(huge - 1);
+  const uintptr_t last = (begin + t.nbytes()) & ~(huge - 1);
+  if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+#else
+  (void)t;
+#endif
 }
 
+const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
+
+// Rows are the work items. Threads take chunks of rows from a shared counter instead of
+// a fixed split, so a thread slowed down (a busy core) does not hold the others up;
+// every row is computed the same way whichever thread takes it, so results do not
+// depend on the schedule. A chunk carries ~64k elements of work, and there are at
+// least ~8 chunks per thread.
 template <class T, class Fn>
 void run_rows(const Shape& s, bool backward, Fn kernel, const Pointers<T>& p) {
   const Kernels& k = kernels();
   const int64_t bytes = k.scratch_bytes(s, sizeof(T), backward);
-  at::parallel_for(0, s.B * s.H, grain(s), [&](int64_t begin, int64_t end) {
+  const int64_t rows = s.B * s.H, threads = at::get_num_threads();
+  const int64_t per_row = (s.C + 1) * s.W;
+  int64_t chunk = (int64_t(1) << 16) / (per_row > 0 ? per_row : 1);
+  const int64_t spread = rows / (8 * threads);
+  chunk = chunk > spread ? spread : chunk;
+  chunk = chunk < 1 ? 1 : chunk;
+  std::atomic<int64_t> next{0};
+  const int64_t workers = (rows + chunk - 1) / chunk < threads ? (rows + chunk - 1) / chunk : threads;
+  at::parallel_for(0, workers, 1, [&](int64_t, int64_t) {
     at::Tensor scratch = at::empty({bytes}, at::TensorOptions().dtype(at::kByte));
-    kernel(s, p, scratch.data_ptr(), begin, end);
+    for (;;) {
+      const int64_t begin = next.fetch_add(chunk);
+      if (begin >= rows) break;
+      kernel(s, p, scratch.data_ptr(), begin, begin + chunk < rows ? begin + chunk : rows);
+    }
   });
 }
 
@@ -61,6 +99,7 @@ std::tuple<at::Tensor, at::Tensor> forward(const at::Tensor& features,
   at::Tensor mask = return_mask ? at::empty({s.B, 1, s.H, s.W}, features.options())
                                 : at::empty({0}, features.options());
   if (s.B * s.H * s.W == 0) return {out, mask};
+  advise_huge_pages(out);
   const at::Tensor F = features.contiguous(), D = disparity.contiguous();
   const Kernels& k = kernels();
   if (F.scalar_type() == at::kFloat) {
@@ -94,6 +133,7 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
   // features is only read for the disparity gradient (the autograd formula passes a
   // stand-in with the right shape otherwise, which must not be materialized).
   const at::Tensor F = need_disparity ? features.contiguous() : at::Tensor();
+  if (need_features) advise_huge_pages(grad_features);
   const at::Tensor D = disparity.contiguous(), G = grad_output.contiguous();
   const Kernels& k = kernels();
   if (features.scalar_type() == at::kFloat) {
