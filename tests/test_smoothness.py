@@ -1,22 +1,21 @@
 """edge_aware_smoothness: the native kernel against the pure-torch reference.
 
-Self-contained (its own small helpers), so it runs with or without a shared conftest.
+The SIMD-path fixture and the thread helper come from tests/conftest.py.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 
 import pytest
 import torch
 
 import edgestereo_ops
+from conftest import num_threads
 from edgestereo_ops import EdgeAwareSmoothnessLoss, edge_aware_smoothness, reference
 
 OPS = torch.ops.edgestereo_ops
 DTYPES = [torch.float32, torch.float64]
 REDUCTIONS = ["mean", "sum", "none"]
-_ISA_ORDER = ("portable", "avx2", "avx512")
 
 # float32 kernels use their own exp (a few ulp) and sum in double; differences are
 # judged against the scale of the expected tensor (a 'mean' gradient is ~1/N).
@@ -37,29 +36,10 @@ SHAPES = {
 }
 
 
-def supported_isas() -> list[str]:
-    best = edgestereo_ops.best_cpu_capability()
-    return list(_ISA_ORDER[: _ISA_ORDER.index(best) + 1])
-
-
-@pytest.fixture(params=_ISA_ORDER)
-def smooth_isa(request):
-    """Runs the test once per SIMD path (skipping paths this CPU lacks)."""
-    if request.param not in supported_isas():
-        pytest.skip(f"this CPU does not support the {request.param} path")
-    with edgestereo_ops.force_cpu_capability(request.param):
-        assert edgestereo_ops.cpu_capability() == request.param
-        yield request.param
-
-
-@contextlib.contextmanager
-def num_threads(n: int):
-    previous = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
+@pytest.fixture
+def smooth_isa(isa):
+    """Once per SIMD path this CPU supports (conftest's ``isa`` fixture)."""
+    return isa
 
 
 def assert_close(actual, expected, rtol=None):
