@@ -7,6 +7,7 @@
 #include <torch/library.h>
 
 #include "isa.h"
+#include "output_cache.h"
 
 TORCH_LIBRARY(edgestereo_ops, m) {
   // out: [B, G, D, H, W]; out[b, g, i, y, x] = mean_{c in g} left[b,c,y,x] * right[b,c,y,x-d_i].
@@ -33,6 +34,15 @@ TORCH_LIBRARY(edgestereo_ops, m) {
         []() -> std::string { return edgestereo::isa_name(edgestereo::best_supported_isa()); });
   m.def("set_cpu_capability(str isa) -> str",
         [](std::string isa) { return edgestereo::set_active_isa(isa); });
+
+  // The cache of large output buffers (csrc/output_cache.h).
+  m.def("output_cache_info() -> int[]", []() -> std::vector<int64_t> {
+    const auto s = edgestereo::output_cache_stats();
+    return {s.cached_bytes, s.cached_buffers, s.limit_bytes, s.hits, s.misses};
+  });
+  m.def("empty_output_cache() -> ()", []() { edgestereo::empty_output_cache(); });
+  m.def("set_output_cache_limit(int bytes) -> int",
+        [](int64_t bytes) { return edgestereo::set_output_cache_limit(bytes); });
 }
 
 // Importing edgestereo_ops._C only has to load this library (which runs the

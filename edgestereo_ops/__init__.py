@@ -6,7 +6,15 @@ on other devices the public functions fall back to the pure-torch references in
 :mod:`edgestereo_ops.reference`.
 """
 from . import reference
-from ._lib import best_cpu_capability, cpu_capability, force_cpu_capability, set_cpu_capability
+from ._lib import (
+    best_cpu_capability,
+    cpu_capability,
+    empty_output_cache,
+    force_cpu_capability,
+    output_cache_info,
+    set_cpu_capability,
+    set_output_cache_limit,
+)
 from .correlation import Correlation1d, correlation1d
 from .smoothness import EdgeAwareSmoothnessLoss, edge_aware_smoothness
 from .warp import DisparityWarp, disparity_warp
@@ -24,5 +32,8 @@ __all__ = [
     "best_cpu_capability",
     "set_cpu_capability",
     "force_cpu_capability",
+    "output_cache_info",
+    "empty_output_cache",
+    "set_output_cache_limit",
     "reference",
 ]

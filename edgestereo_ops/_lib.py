@@ -42,3 +42,34 @@ def force_cpu_capability(isa: str):
         yield
     finally:
         set_cpu_capability(previous)
+
+
+def output_cache_info() -> dict:
+    """The cache of large output buffers the CPU kernels allocate from.
+
+    Outputs of 4 MiB and more (cost volumes, warped features, their gradients) are
+    taken from buffers freed by earlier calls of the exact same size, when there is one:
+    a fresh buffer of tens of MB is faulted in page by page at its first write, which
+    costs as much as the op itself at 544 x 960. Like torch.cuda's caching allocator,
+    the memory stays with the process until :func:`empty_output_cache`. The limit on
+    cached (freed) bytes is ``EDGESTEREO_OPS_CACHE_MB`` MiB (default 1024; 0 turns the
+    cache off), or :func:`set_output_cache_limit`.
+
+    Returns a dict with ``cached_bytes``, ``cached_buffers``, ``limit_bytes``, ``hits``
+    and ``misses`` (allocations served from the cache and not).
+    """
+    keys = ("cached_bytes", "cached_buffers", "limit_bytes", "hits", "misses")
+    return dict(zip(keys, _ops.output_cache_info()))
+
+
+def empty_output_cache() -> None:
+    """Returns every cached output buffer to the system (live tensors are unaffected)."""
+    _ops.empty_output_cache()
+
+
+def set_output_cache_limit(nbytes: int) -> int:
+    """Sets the most freed bytes the output cache keeps (0 = no cache, freed buffers are
+    returned at once); returns the previous limit."""
+    if isinstance(nbytes, bool) or not isinstance(nbytes, int) or nbytes < 0:
+        raise ValueError(f"nbytes: expected an int >= 0, got {nbytes!r}")
+    return _ops.set_output_cache_limit(nbytes)

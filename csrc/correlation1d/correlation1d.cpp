@@ -10,13 +10,10 @@
 #include <cstdint>
 #include <tuple>
 
-#ifdef __linux__
-#include <sys/mman.h>
-#endif
-
 #include "common.h"
 #include "correlation1d/kernel.h"
 #include "isa.h"
+#include "output_cache.h"
 
 namespace edgestereo {
 namespace correlation1d {
@@ -39,25 +36,6 @@ Shape check_args(const at::Tensor& left, const at::Tensor& right, int64_t max_di
                groups,       min_disp, stride,     (max_disp - min_disp) / stride + 1};
 }
 
-// A freshly allocated large tensor is faulted in page by page as the kernel first
-// writes it; with 4 KiB pages that costs more than the arithmetic at the main size
-// (about 12,000 faults for the 50 MB cost volume). Asking for transparent huge
-// pages on the 2 MiB-aligned interior of the buffer (a hint: the contents and the
-// allocator are unaffected) cuts the faults 512-fold where the system allows it
-// (THP mode "madvise"; a no-op under "never" and redundant under "always").
-void advise_huge_pages(const at::Tensor& t) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  constexpr uintptr_t kHuge = uintptr_t(2) << 20;
-  const uintptr_t nbytes = static_cast<uintptr_t>(t.numel()) * t.element_size();
-  if (nbytes < 4 * kHuge) return;
-  const uintptr_t begin = reinterpret_cast<uintptr_t>(t.data_ptr());
-  const uintptr_t lo = (begin + kHuge - 1) & ~(kHuge - 1), hi = (begin + nbytes) & ~(kHuge - 1);
-  if (hi > lo) madvise(reinterpret_cast<void*>(lo), hi - lo, MADV_HUGEPAGE);
-#else
-  (void)t;
-#endif
-}
-
 const Kernels& kernels() {
   return select_kernels(kernels_portable, kernels_avx2, kernels_avx512);
 }
@@ -65,9 +43,8 @@ const Kernels& kernels() {
 at::Tensor forward(const at::Tensor& left, const at::Tensor& right, int64_t max_disp,
                    int64_t min_disp, int64_t stride, int64_t groups) {
   const Shape s = check_args(left, right, max_disp, min_disp, stride, groups);
-  at::Tensor out = at::empty({s.B, s.G, s.D, s.H, s.W}, left.options());
+  at::Tensor out = empty_output({s.B, s.G, s.D, s.H, s.W}, left.options());
   if (out.numel() == 0) return out;
-  advise_huge_pages(out);
   const at::Tensor L = left.contiguous(), R = right.contiguous();
   const Kernels& k = kernels();
   const int64_t items = k.forward_items(s, L.element_size());
@@ -93,9 +70,9 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
   TORCH_CHECK_VALUE(grad_output.sizes() == at::IntArrayRef({s.B, s.G, s.D, s.H, s.W}),
                     "grad_output: expected shape [", s.B, ", ", s.G, ", ", s.D, ", ", s.H, ", ",
                     s.W, "], got ", grad_output.sizes());
-  at::Tensor grad_left = need_left ? at::empty({s.B, s.C, s.H, s.W}, left.options())
+  at::Tensor grad_left = need_left ? empty_output({s.B, s.C, s.H, s.W}, left.options())
                                    : at::empty({0}, left.options());
-  at::Tensor grad_right = need_right ? at::empty({s.B, s.C, s.H, s.W}, left.options())
+  at::Tensor grad_right = need_right ? empty_output({s.B, s.C, s.H, s.W}, left.options())
                                      : at::empty({0}, left.options());
   if ((!need_left && !need_right) || left.numel() == 0) return {grad_left, grad_right};
   if (s.D == 0 || grad_output.numel() == 0) {
@@ -103,8 +80,6 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
     if (need_right) grad_right.zero_();
     return {grad_left, grad_right};
   }
-  if (need_left) advise_huge_pages(grad_left);
-  if (need_right) advise_huge_pages(grad_right);
   const at::Tensor L = left.contiguous(), R = right.contiguous(), G = grad_output.contiguous();
   const Kernels& k = kernels();
   const int64_t items = k.backward_items(s, L.element_size());

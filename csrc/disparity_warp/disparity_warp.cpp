@@ -19,6 +19,7 @@
 #include "common.h"
 #include "disparity_warp/kernel.h"
 #include "isa.h"
+#include "output_cache.h"
 
 namespace edgestereo {
 namespace disparity_warp {
@@ -39,27 +40,6 @@ Shape check_args(const at::Tensor& features, const at::Tensor& disparity,
   TORCH_CHECK_VALUE(padding_mode == "zeros" || padding_mode == "border",
                     "padding_mode: expected one of ('zeros', 'border'), got '", padding_mode, "'");
   return Shape{B, C, H, W, padding_mode == "border"};
-}
-
-// A fresh output of tens of MB is faulted in 4 KB pages at its first write, which on
-// this VM costs more than the warp itself (a 64 MB clone takes twice a copy into an
-// existing tensor). Before the kernel touches such an output, ask for transparent huge
-// pages on its 2 MB-aligned interior: the hint torch's own THP_MEM_ALLOC_ENABLE=1 gives
-// every allocation. Only above 32 MB, glibc's largest mmap threshold, so the range is
-// the tensor's own mapping (freed with it) and never a part of the shared heap; the
-// kernel ignores the hint where THP is off. EDGESTEREO_NO_HUGEPAGES=1 turns it off.
-void advise_huge_pages(const at::Tensor& t) {
-#if defined(__linux__) && defined(MADV_HUGEPAGE)
-  static const bool off = std::getenv("EDGESTEREO_NO_HUGEPAGES") != nullptr;
-  const uintptr_t huge = uintptr_t(2) << 20;
-  if (off || t.nbytes() < (size_t(32) << 20)) return;
-  const uintptr_t begin = reinterpret_cast<uintptr_t>(t.data_ptr());
-  const uintptr_t first = (begin + huge - 1) & ~(huge - 1);
-  const uintptr_t last = (begin + t.nbytes()) & ~(huge - 1);
-  if (last > first) madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
-#else
-  (void)t;
-#endif
 }
 
 const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
@@ -95,11 +75,10 @@ std::tuple<at::Tensor, at::Tensor> forward(const at::Tensor& features,
                                            const at::Tensor& disparity,
                                            std::string padding_mode, bool return_mask) {
   const Shape s = check_args(features, disparity, padding_mode);
-  at::Tensor out = at::empty({s.B, s.C, s.H, s.W}, features.options());
-  at::Tensor mask = return_mask ? at::empty({s.B, 1, s.H, s.W}, features.options())
+  at::Tensor out = empty_output({s.B, s.C, s.H, s.W}, features.options());
+  at::Tensor mask = return_mask ? empty_output({s.B, 1, s.H, s.W}, features.options())
                                 : at::empty({0}, features.options());
   if (s.B * s.H * s.W == 0) return {out, mask};
-  advise_huge_pages(out);
   const at::Tensor F = features.contiguous(), D = disparity.contiguous();
   const Kernels& k = kernels();
   if (F.scalar_type() == at::kFloat) {
@@ -123,9 +102,9 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
   const Shape s = check_args(features, disparity, padding_mode);
   check_float_tensor(grad_output, "grad_output", 4, "[B, C, H, W]");
   check_like(features, "features", grad_output, "grad_output");
-  at::Tensor grad_features = need_features ? at::empty({s.B, s.C, s.H, s.W}, features.options())
+  at::Tensor grad_features = need_features ? empty_output({s.B, s.C, s.H, s.W}, features.options())
                                            : at::empty({0}, features.options());
-  at::Tensor grad_disparity = need_disparity ? at::empty({s.B, 1, s.H, s.W}, features.options())
+  at::Tensor grad_disparity = need_disparity ? empty_output({s.B, 1, s.H, s.W}, features.options())
                                              : at::empty({0}, features.options());
   if ((!need_features && !need_disparity) || s.B * s.H * s.W == 0) {
     return {grad_features, grad_disparity};
@@ -133,7 +112,6 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
   // features is only read for the disparity gradient (the autograd formula passes a
   // stand-in with the right shape otherwise, which must not be materialized).
   const at::Tensor F = need_disparity ? features.contiguous() : at::Tensor();
-  if (need_features) advise_huge_pages(grad_features);
   const at::Tensor D = disparity.contiguous(), G = grad_output.contiguous();
   const Kernels& k = kernels();
   if (features.scalar_type() == at::kFloat) {
