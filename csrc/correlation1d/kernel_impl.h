@@ -528,7 +528,7 @@ void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_
     const int64_t pf_step =
         ceil_div(pf.total(), ceil_div(W, NX) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
                                  ceil_div(cg, TC));
-    for (int64_t r = 0; r < S && r < W; ++r) {
+    for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, NX);
       const int64_t jb = r - s.min_disp;  // position of class column j' = 0
       const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
@@ -627,7 +627,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
     const int64_t pf_step =
         ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
                                  ceil_div(cg, tc_max));
-    for (int64_t r = 0; r < S && r < W; ++r) {
+    for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
       const int64_t jb = r - s.min_disp;  // position of class column j' = 0 (right / grad_right)
       // grad_right outputs: j' in [jl, jh) (positions jb + S j' on the row).
