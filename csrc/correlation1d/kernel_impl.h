@@ -38,11 +38,6 @@ namespace correlation1d {
 namespace ES_ISA_NS {
 namespace {
 
-// Section timing hook for a standalone profiling harness; a no-op here.
-#ifndef ES_PROF
-#define ES_PROF(slot, ...) __VA_ARGS__
-#endif
-
 namespace simd_isa = ::edgestereo::simd::ES_SIMD_NS;
 using Tiles = simd_isa::Tiles;
 
@@ -229,9 +224,27 @@ int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 // loads of the shifted rows instead of broadcasts (about half the FMA rate, but
 // every lane useful, and no gathers nor transposes). The crossovers are per ISA
 // (Tiles::narrow_fwd / narrow_bwd, measured at the main and residual sizes).
+inline bool narrow_band(int64_t D, bool backward) {
+  return D <= (backward ? Tiles::narrow_bwd : Tiles::narrow_fwd);
+}
+
+// The displacements that pair some x with a column on the row, d_k in (-W, W):
+// k in [k0, k0 + D). The others give all-zero output planes and take no part in
+// the gradients; leaving them out bounds the row copies by the row width,
+// whatever the displacement range.
+struct Live {
+  int64_t k0, D, min_disp;
+};
+inline Live live_band(const Shape& s) {
+  const int64_t k0 = max64(0, floor_div_s(-s.W - s.min_disp, s.stride) + 1);
+  const int64_t k1 = min64(s.D, ceil_div_s(s.W - s.min_disp, s.stride));
+  return Live{k0, max64(k1 - k0, 0), s.min_disp + k0 * s.stride};
+}
+
+// Zeroes row (b, y) of planes [c0, c1) of a [B, Cx, H, W] tensor.
 template <class T>
-bool narrow_band(const Shape& s, bool backward) {
-  return s.D <= (backward ? Tiles::narrow_bwd : Tiles::narrow_fwd);
+void zero_rows(T* base, const Shape& s, int64_t cx, int64_t b, int64_t c0, int64_t c1, int64_t y) {
+  for (int64_t c = c0; c < c1; ++c) std::memset(plane_row(base, s, cx, b, c, y), 0, size_t(s.W) * sizeof(T));
 }
 
 // ---------------------------------------------------------------------------
@@ -308,10 +321,17 @@ template <class T>
 void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   using V = simd_isa::Vec<T>;
   constexpr int N = V::N;
-  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const Live live = live_band(s);
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
+  if (D == 0) {
+    for (int64_t item = begin; item < end; ++item)
+      zero_rows(p.out, s, s.G * DA, (item / s.H) % s.B, (item / (s.H * s.B)) * DA,
+                (item / (s.H * s.B) + 1) * DA, item % s.H);
+    return;
+  }
   // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane;
   // direct: tile rows are the displacements k in [0, nt).
-  const bool direct = narrow_band<T>(s, false);
+  const bool direct = narrow_band(D, false);
   const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
   const int64_t ntiles = ceil_div(nd, Tiles::fwd_tt);
   const int64_t TT = max64(2, round_up(ceil_div(nd, ntiles), 2)), nt = ntiles * TT;
@@ -342,14 +362,16 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       pf.add(p.right, s.C, g1 * cg, cg);
     }
     const int64_t pf_step = ceil_div(pf.total(), ceil_div(W, N) * ntiles);
+    zero_rows(p.out, s, s.G * DA, b, g * DA, g * DA + kp, y);
+    zero_rows(p.out, s, s.G * DA, b, g * DA + kp + D, (g + 1) * DA, y);
     for (int64_t r = 0; r < S && r < W; ++r) {
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
-      const int64_t jb = r - s.min_disp;  // right position of class column j' = 0
-      ES_PROF(0, for (int64_t c = 0; c < cg; ++c) {
+      const int64_t jb = r - live.min_disp;  // right position of class column j' = 0
+      for (int64_t c = 0; c < cg; ++c) {
         stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xp, LS + c * lp);
         stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
                   Xp + N - 1 - jlo, RS + c * rp);
-      });
+      }
       // out[k][x] of the x vector at x0 from its diagonals in sb; 0 where x - d_k is
       // off the row. Called in slices during the next x vector's tiles, so the
       // streamed stores drain while the FMAs run.
@@ -364,14 +386,14 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
           // (Tiles skipped below hold only lanes outside [a, e).)
           if (a < e && direct) v = V::keep(V::mul(V::load(sb + k * N), scale), a, e);
           else if (a < e) v = V::mul(V::gather(sb + (k - tmin) * N, out_idx, a, e), scale);
-          store_lanes(plane_row(p.out, s, s.G * D, b, g * D + k, y), r + S * x0, S, v, nx);
+          store_lanes(plane_row(p.out, s, s.G * DA, b, g * DA + kp + k, y), r + S * x0, S, v, nx);
         }
       };
       for (int64_t x0 = 0; x0 < Xp; x0 += N) {
         T* sb = SB + ((x0 / N) % 2) * nt * N;
         const T* prev = SB + ((x0 / N + 1) % 2) * nt * N;
         for (int64_t it = 0; it < ntiles; ++it) {
-          if (x0 > 0) ES_PROF(2, emit(x0 - N, prev, it * D / ntiles, (it + 1) * D / ntiles));
+          if (x0 > 0) emit(x0 - N, prev, it * D / ntiles, (it + 1) * D / ntiles);
           const int64_t t0 = tmin + it * TT;
           // Skip a tile whose right columns j' = x0 - t0 - i (+ lane) all lie off the row.
           const int64_t jfirst = jb + S * (x0 - t0 - TT + 1);
@@ -381,10 +403,10 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
             for (; run.count > 0; --run.count, run.at += run.stride) __builtin_prefetch(run.at, 0, 2);
             continue;
           }
-          ES_PROF(1, tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N, run));
+          tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N, run);
         }
       }
-      ES_PROF(2, emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D));
+      emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D);
     }
   }
   simd_isa::stream_fence();
@@ -491,13 +513,14 @@ void bwdn_tile(const T* g0, int64_t gstep, int64_t D, const T* const* cols, int6
 }
 
 template <class T>
-void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end,
+                     const Live& live) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv, NX = N * XV;
-  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
   const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, NX);
-  const int64_t shift = ceil_div(s.min_disp < 0 ? -s.min_disp : s.min_disp, S) + 1;
+  const int64_t shift = ceil_div(live.min_disp < 0 ? -live.min_disp : live.min_disp, S) + 1;
   // Row copies over x' in [wlo, whi) (gradient, left) and j' in [-(D-1), xp) (right).
   const int64_t span_max = xp_max + 2 * shift + D + 2 * NX;
   const int64_t gpitch = odd_pitch<T>(span_max, N), rpitch = odd_pitch<T>(xp_max + D + N, N);
@@ -521,7 +544,7 @@ void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_
       const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
       const int64_t g1 = (item + 1) / (s.H * s.B);
       pf.reset(s, b1, y1);
-      pf.add(p.grad_out, s.G * D, g1 * D, D);
+      pf.add(p.grad_out, s.G * DA, g1 * DA + kp, D);
       if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
       if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
     }
@@ -530,13 +553,13 @@ void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_
                                  ceil_div(cg, TC));
     for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, NX);
-      const int64_t jb = r - s.min_disp;  // position of class column j' = 0
+      const int64_t jb = r - live.min_disp;  // position of class column j' = 0
       const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
       const int64_t Jp = round_up(max64(jh - jl, 0), NX);
       const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
       for (int64_t k = 0; k < D; ++k) {
-        const int64_t d = s.min_disp + k * S;
-        stage_row(plane_row(p.grad_out, s, s.G * D, b, g * D + k, y), r + S * wlo, S,
+        const int64_t d = live.min_disp + k * S;
+        stage_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + k, y), r + S * wlo, S,
                   max64(0, d), min64(W, W + d), whi - wlo, GR + k * gpitch);
       }
       if (p.grad_left) {
@@ -585,17 +608,26 @@ void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_
 
 template <class T>
 void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
-  if (narrow_band<T>(s, true)) return backward_narrow(s, p, begin, end);
+  const Live live = live_band(s);
+  if (live.D == 0) {  // no pair on the row: zero gradients
+    for (int64_t item = begin; item < end; ++item) {
+      const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B), cg = s.C / s.G;
+      if (p.grad_left) zero_rows(p.grad_left, s, s.C, b, g * cg, (g + 1) * cg, y);
+      if (p.grad_right) zero_rows(p.grad_right, s, s.C, b, g * cg, (g + 1) * cg, y);
+    }
+    return;
+  }
+  if (narrow_band(live.D, true)) return backward_narrow(s, p, begin, end, live);
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
-  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = s.D;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
   const int64_t cpd = round_up(cg, max64(N, kTcUnit));  // channel pitch of the transposed copies
   const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
   // x' window of the gradient and left copies: [min(0, j'lo), max(xp, j'lo + jp + D + N)),
   // with j'lo in (-(|min| / S) - 1, |min| / S + 1); bounded by this width:
-  const int64_t span_max = xp_max + 2 * (ceil_div(s.min_disp < 0 ? -s.min_disp : s.min_disp, S) + N) +
-                           D + 2 * N;
+  const int64_t span_max =
+      xp_max + 2 * (ceil_div(live.min_disp < 0 ? -live.min_disp : live.min_disp, S) + N) + D + 2 * N;
   const int64_t gpitch = odd_pitch<T>(span_max, N), ng = D + N - 1;
   Carver<T> cv;
   const int64_t o_g = cv.take((D + 2 * N) * gpitch), o_lt = cv.take(span_max * cpd);
@@ -620,7 +652,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
       const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
       const int64_t g1 = (item + 1) / (s.H * s.B);
       pf.reset(s, b1, y1);
-      pf.add(p.grad_out, s.G * D, g1 * D, D);
+      pf.add(p.grad_out, s.G * DA, g1 * DA + kp, D);
       if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
       if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
     }
@@ -629,7 +661,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
                                  ceil_div(cg, tc_max));
     for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
-      const int64_t jb = r - s.min_disp;  // position of class column j' = 0 (right / grad_right)
+      const int64_t jb = r - live.min_disp;  // position of class column j' = 0 (right / grad_right)
       // grad_right outputs: j' in [jl, jh) (positions jb + S j' on the row).
       const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
       const int64_t Jp = round_up(max64(jh - jl, 0), N);
@@ -638,11 +670,11 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
       // Gradient rows, 0 where the pair (x, x - d_k) is off the row.
       std::memset(G1, 0, size_t(N * gpitch) * sizeof(T));
       std::memset(G1 + (D + N) * gpitch, 0, size_t(N * gpitch) * sizeof(T));
-      ES_PROF(4, for (int64_t k = 0; k < D; ++k) {
-        const int64_t d = s.min_disp + k * S;
-        stage_row(plane_row(p.grad_out, s, s.G * D, b, g * D + k, y), r + S * wlo, S,
+      for (int64_t k = 0; k < D; ++k) {
+        const int64_t d = live.min_disp + k * S;
+        stage_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + k, y), r + S * wlo, S,
                   max64(0, d), min64(W, W + d), whi - wlo, G1 + (k + N) * gpitch);
-      });
+      }
       auto stage_t = [&](const T* src, int64_t pos0, int64_t n, T* dst) {
         for (int64_t c0 = 0; c0 < cg; c0 += N) {
           const int64_t nr = min64(N, cg - c0);
@@ -651,7 +683,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
         }
       };
       if (p.grad_left) {
-        ES_PROF(5, stage_t(p.right, jb + S * rlo, Xp + N - 1 - rlo, RT));
+        stage_t(p.right, jb + S * rlo, Xp + N - 1 - rlo, RT);
         // Diagonal t in [-(N-1), D-1]: lane l <-> k = l + t (valid lanes [max(0,-t), min(N, D-t))).
         int64_t full_lo = ng, full_hi = ng;
         for (int64_t u = 0; u < ng; ++u) {
@@ -665,26 +697,26 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
         if (full_lo == ng) full_lo = full_hi = 0;
         const typename V::I idx = V::index(gpitch + 1);
         for (int64_t x0 = 0; x0 < Xp; x0 += N) {
-          ES_PROF(6, for (int64_t u = 0; u < ng; ++u) {
+          for (int64_t u = 0; u < ng; ++u) {
             const int64_t t = u - (N - 1);
             V::store(GD + u * N, V::gather(G1 + (t + N) * gpitch + (x0 - wlo), idx, 0, N));
-          });
+          }
           const int nx = static_cast<int>(min64(N, Xn - x0));
           // Broadcast right column j' = x0 - t, t = u - (N - 1): decreasing with u.
           const T* col = RT + (x0 + N - 1 - rlo) * cpd;
           for (int64_t c0 = 0; c0 < cg;) {
             const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
-            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC,
-                                            pf.take(s, pf_step)));
-            ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
+            pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC,
+                                 pf.take(s, pf_step));
+            for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
               store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * x0, S,
-                          V::mul(ACC[c], scale), nx));
+                          V::mul(ACC[c], scale), nx);
             c0 += tc;
           }
         }
       }
       if (p.grad_right && jh > jl) {
-        ES_PROF(5, stage_t(p.left, r + S * wlo, whi - wlo, LT));
+        stage_t(p.left, r + S * wlo, whi - wlo, LT);
         // Step t in [0, D + N - 1): left column x' = j0 + t, lane l <-> k = t - l
         // (valid lanes [max(0, t - D + 1), min(N, t + 1))).
         int64_t full_lo = ng, full_hi = ng;
@@ -698,17 +730,17 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
         if (full_lo == ng) full_lo = full_hi = 0;
         const typename V::I idx = V::index(-gpitch);
         for (int64_t j0 = jl; j0 < jh; j0 += N) {
-          ES_PROF(6, for (int64_t t = 0; t < ng; ++t)
-            V::store(GD + t * N, V::gather(G1 + (t + N) * gpitch + (j0 + t - wlo), idx, 0, N)));
+          for (int64_t t = 0; t < ng; ++t)
+            V::store(GD + t * N, V::gather(G1 + (t + N) * gpitch + (j0 + t - wlo), idx, 0, N));
           const int nj = static_cast<int>(min64(N, jh - j0));
           const T* col = LT + (j0 - wlo) * cpd;
           for (int64_t c0 = 0; c0 < cg;) {
             const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
-            ES_PROF(3, pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC,
-                                            pf.take(s, pf_step)));
-            ES_PROF(7, for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
+            pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC,
+                                 pf.take(s, pf_step));
+            for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
               store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * j0, S,
-                          V::mul(ACC[c], scale), nj));
+                          V::mul(ACC[c], scale), nj);
             c0 += tc;
           }
         }
