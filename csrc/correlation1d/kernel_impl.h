@@ -4,21 +4,26 @@
 //
 // One work item is one image row (b, y) of one channel group, so items write
 // disjoint outputs with a fixed summation order: results are bitwise the same for
-// any thread count. Stride S > 1 splits a row into S residue classes
-// x = r + S x'; in class coordinates the displacements are k = 0..D-1 with
-// stride 1 (x' pairs with right column j' = x' - k, at position r - min + S j').
+// any thread count. Each item works on plain copies of its rows (L2-resident;
+// the next item's rows are prefetched while this one computes). Stride S > 1
+// splits a row into S residue classes x = r + S x'; in class coordinates the
+// displacements are k = 0..D-1 with stride 1 (x' pairs with right column
+// j' = x' - k, at position r - min + S j'). Only the displacements with some
+// pair on the row (d in (-W, W)) are computed; the other planes are 0.
 //
 // Vectors run over N consecutive x. With the right value broadcast, one FMA per
 // channel serves a whole diagonal of the (x, k) band:
 //     acc_t[l] += left[c][x0 + l] * right[c][x0 - t]      (lane l <-> k = l + t)
-// so the inner loops are an aligned load plus broadcast FMAs, straight from a
-// copy of the row (no transposes, no unaligned loads, no shuffles); the price is
-// N - 1 extra diagonals at the band ends. The output is read back along the
-// diagonals with gathers from a small L1 buffer. The backward is the same with
-// the diagonals of grad_output (gathered) times broadcast right (left) values,
-// channels as the accumulators:
+// so the inner loops are an aligned load plus broadcast FMAs (no unaligned
+// loads, no shuffles); the price is N - 1 extra diagonals at the band ends. The
+// output is read back along the diagonals with gathers from a small L1 buffer.
+// The backward is the same with the diagonals of grad_output (gathered) times
+// broadcast right (left) values from channel-transposed row copies, channels as
+// the accumulators:
 //     grad_left[c][x0 + l]  += G[l + t][x0 + l] * right[c][x0 - t]
 //     grad_right[c][j0 + l] += G[t - l][j0 + t] * left[c][j0 + t]
+// Narrow bands (small D, see narrow_band) skip the diagonals: unaligned loads of
+// the shifted rows, every lane useful.
 // Lanes whose pair falls outside the band or the row never take part (masked
 // FMAs at the band ends, 0 written where the output is outside), so non-finite
 // inputs propagate exactly as in the reference.
@@ -474,13 +479,14 @@ BwdTileFn<T> pick_bwd_tile(int64_t tc) {
   return bwd_tile_for<T, 3 * kTcUnit>();
 }
 
-// Narrow band (D <= 2N), straight from native row copies with unaligned loads:
+// Narrow band (D <= Tiles::narrow_bwd), straight from native row copies with
+// unaligned loads:
 //   grad_left[c][x0 + l]  = sum_k G'[k][x0 + l] * right[c][x0 + l - k]
 //   grad_right[c][j0 + l] = sum_k G'[k][j0 + l + k] * left[c][j0 + l + k]
 // A tile: 8 channels (row pointers cols[c]) by XV vectors of N columns; per band
 // step the gradient vectors move by gstep and the channel rows by cstep.
 constexpr int kNarrowTc = 8;
-constexpr int kNarrowXv = Tiles::fwd_tt >= 24 ? 3 : 1;
+constexpr int kNarrowXv = Tiles::narrow_xv;
 
 template <class T>
 void bwdn_tile(const T* g0, int64_t gstep, int64_t D, const T* const* cols, int64_t cstep,

@@ -17,6 +17,7 @@ struct Tiles {
   static constexpr int bwd_tc = 12;
   // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
   static constexpr int64_t narrow_fwd = 8;
+  static constexpr int narrow_xv = 1;  // x vectors per narrow backward tile (8 channels each)
   static constexpr int64_t narrow_bwd = 32;
 };
 

@@ -19,6 +19,7 @@ struct Tiles {
   static constexpr int bwd_tc = 24;  // most channels per backward tile (accumulators)
   // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
   static constexpr int64_t narrow_fwd = 16;
+  static constexpr int narrow_xv = 3;  // x vectors per narrow backward tile (8 channels each)
   static constexpr int64_t narrow_bwd = 32;
 };
 
