@@ -7,6 +7,7 @@
 #include <ATen/ops/zeros.h>
 #include <torch/library.h>
 
+#include <atomic>
 #include <cstdint>
 #include <tuple>
 
@@ -58,6 +59,27 @@ void advise_huge_pages(const at::Tensor& t) {
 #endif
 }
 
+// Work items (image rows) are handed out in chunks from a shared counter rather
+// than split evenly up front, so that a thread slowed down by a busy core does
+// not hold the other up; every item is computed the same way whichever thread
+// takes it, so the results do not depend on the schedule. Chunks of a few rows:
+// the kernels prefetch the next row of their chunk while computing one.
+template <class Fn>
+void run_items(int64_t items, Fn kernel) {
+  const int64_t threads = at::get_num_threads();
+  int64_t chunk = items / (8 * threads);
+  chunk = chunk > 8 ? 8 : chunk < 1 ? 1 : chunk;
+  const int64_t chunks = (items + chunk - 1) / chunk;
+  std::atomic<int64_t> next{0};
+  at::parallel_for(0, chunks < threads ? chunks : threads, 1, [&](int64_t, int64_t) {
+    for (;;) {
+      const int64_t begin = next.fetch_add(chunk);
+      if (begin >= items) break;
+      kernel(begin, begin + chunk < items ? begin + chunk : items);
+    }
+  });
+}
+
 const Kernels& kernels() {
   return select_kernels(kernels_portable, kernels_avx2, kernels_avx512);
 }
@@ -74,11 +96,11 @@ at::Tensor forward(const at::Tensor& left, const at::Tensor& right, int64_t max_
   if (L.scalar_type() == at::kFloat) {
     Pointers<float> p{L.data_ptr<float>(), R.data_ptr<float>(), out.data_ptr<float>(),
                       nullptr, nullptr, nullptr};
-    at::parallel_for(0, items, 1, [&](int64_t b, int64_t e) { k.forward_f32(s, p, b, e); });
+    run_items(items, [&](int64_t b, int64_t e) { k.forward_f32(s, p, b, e); });
   } else {
     Pointers<double> p{L.data_ptr<double>(), R.data_ptr<double>(), out.data_ptr<double>(),
                        nullptr, nullptr, nullptr};
-    at::parallel_for(0, items, 1, [&](int64_t b, int64_t e) { k.forward_f64(s, p, b, e); });
+    run_items(items, [&](int64_t b, int64_t e) { k.forward_f64(s, p, b, e); });
   }
   return out;
 }
@@ -112,12 +134,12 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
     Pointers<float> p{L.data_ptr<float>(), R.data_ptr<float>(), nullptr, G.data_ptr<float>(),
                       need_left ? grad_left.data_ptr<float>() : nullptr,
                       need_right ? grad_right.data_ptr<float>() : nullptr};
-    at::parallel_for(0, items, 1, [&](int64_t b, int64_t e) { k.backward_f32(s, p, b, e); });
+    run_items(items, [&](int64_t b, int64_t e) { k.backward_f32(s, p, b, e); });
   } else {
     Pointers<double> p{L.data_ptr<double>(), R.data_ptr<double>(), nullptr, G.data_ptr<double>(),
                        need_left ? grad_left.data_ptr<double>() : nullptr,
                        need_right ? grad_right.data_ptr<double>() : nullptr};
-    at::parallel_for(0, items, 1, [&](int64_t b, int64_t e) { k.backward_f64(s, p, b, e); });
+    run_items(items, [&](int64_t b, int64_t e) { k.backward_f64(s, p, b, e); });
   }
   return {grad_left, grad_right};
 }
