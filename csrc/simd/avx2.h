@@ -11,7 +11,7 @@ namespace simd {
 namespace avx2 {
 namespace {
 
-// 16 ymm registers: 12 accumulators per tile.
+// Register blocking of the correlation kernels (16 ymm registers: 12 accumulators).
 struct Tiles {
   static constexpr int fwd_tt = 12;
   static constexpr int bwd_tc = 12;

@@ -10,6 +10,7 @@ namespace simd {
 namespace portable {
 namespace {
 
+// Register blocking of the correlation kernels (16 registers of 16 bytes on x86-64).
 struct Tiles {
   static constexpr int fwd_tt = 12;
   static constexpr int bwd_tc = 12;
