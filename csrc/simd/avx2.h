@@ -11,12 +11,13 @@ namespace simd {
 namespace avx2 {
 namespace {
 
-// 16 ymm registers: 12 accumulators per tile.
+// Register blocking of the correlation kernels (16 ymm registers: 12 accumulators).
 struct Tiles {
   static constexpr int fwd_tt = 12;
   static constexpr int bwd_tc = 12;
   // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
   static constexpr int64_t narrow_fwd = 8;
+  static constexpr int narrow_xv = 1;  // x vectors per narrow backward tile (8 channels each)
   static constexpr int64_t narrow_bwd = 32;
 };
 
