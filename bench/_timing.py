@@ -1,6 +1,7 @@
 """Timing and machine-limit helpers shared by the benchmark report sections."""
 from __future__ import annotations
 
+import contextlib
 import statistics
 import time
 
@@ -49,3 +50,16 @@ def machine() -> dict:
         "peak_gflops": peak_gflops(),
         "copy_gbps": copy_gbps(),
     }
+
+
+@contextlib.contextmanager
+def no_output_cache():
+    """Runs a block with the ops' output cache off (every large output freshly
+    allocated and faulted in, as torch's own ops do), then restores it."""
+    import edgestereo_ops
+
+    previous = edgestereo_ops.set_output_cache_limit(0)
+    try:
+        yield
+    finally:
+        edgestereo_ops.set_output_cache_limit(previous)

@@ -6,8 +6,10 @@ import torch
 import edgestereo_ops
 from edgestereo_ops import reference
 
-from _timing import median_ms
+from _timing import median_ms, no_output_cache
 from baselines import correlation1d_bmm
+
+NO_CACHE = "native, no output cache"
 
 # (label, C, H, W, max_disp, min_disp): the two cost volumes of EdgeStereo.
 SIZES = [
@@ -78,8 +80,10 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
                 slow = impl != "native"
                 times[impl] = median_ms(make(fn), warmup=1 if slow else 2, reps=3 if slow else reps,
                                         max_seconds=10 if slow else 20)
+            with no_output_cache():
+                times[NO_CACHE] = median_ms(make(edgestereo_ops.correlation1d), warmup=1, reps=reps)
             ref_ms = times["reference (loop over d)"][0]
-            for impl, _ in impls:
+            for impl in [impls[0][0], NO_CACHE] + [name for name, _ in impls[1:]]:
                 rows.append(_row(op, size, impl, *times[impl], machine, f * flop, nbytes, ref_ms))
             if label.startswith("main"):
                 previous = torch.get_num_threads()

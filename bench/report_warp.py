@@ -18,6 +18,7 @@ An allocator that keeps freed blocks (e.g. GLIBC_TUNABLES=glibc.malloc.mmap_thre
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 
@@ -29,7 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import edgestereo_ops  # noqa: E402
 from edgestereo_ops import reference  # noqa: E402
 
-from _timing import median_ms  # noqa: E402
+from _timing import median_ms, no_output_cache  # noqa: E402
 
 # (C, H, W): the full-resolution residual-pyramid level and a coarser, wider one.
 SIZES = [(32, 544, 960), (128, 272, 480)]
@@ -66,8 +67,10 @@ def grid_sample_warp(features, disparity, padding_mode="zeros"):
                          align_corners=True)
 
 
+NO_CACHE = "native, no output cache"
 IMPLS = [
     ("native", edgestereo_ops.disparity_warp),
+    (NO_CACHE, edgestereo_ops.disparity_warp),
     ("reference", reference.disparity_warp),
     ("grid_sample", grid_sample_warp),
 ]
@@ -123,9 +126,10 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
         ):
             times = {}
             for impl, fn in IMPLS:
-                native = impl == "native"
-                times[impl] = median_ms(make(fn), warmup=2 if native else 1,
-                                        reps=reps if native else 3, max_seconds=20 if native else 10)
+                native = impl.startswith("native")
+                with no_output_cache() if impl == NO_CACHE else contextlib.nullcontext():
+                    times[impl] = median_ms(make(fn), warmup=2 if native else 1,
+                                            reps=reps if native else 3, max_seconds=20 if native else 10)
             for impl, _ in IMPLS:
                 rows.append(_row(op, size, impl, *times[impl], machine, nbytes,
                                  times["reference"][0], times["grid_sample"][0]))
