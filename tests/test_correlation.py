@@ -234,3 +234,27 @@ def test_errors_of_the_raw_op():
         torch.ops.edgestereo_ops.correlation1d_backward(
             torch.randn(1, 1, 3, 2, 7), X, X, 3, 0, 1, 1, True, True
         )
+
+
+@pytest.mark.parametrize("shape", [(1, 3, 2, 9, 4, -3, 1, 1), (2, 40, 3, 37, 24, 0, 1, 1),
+                                   (1, 8, 2, 30, 10, -10, 2, 2)])
+def test_non_finite_inputs_propagate_as_in_reference(shape, isa):
+    # inf / nan at the row ends and inside: they reach exactly the outputs and
+    # gradients the reference gives them (off-row pairs contribute nothing).
+    left, right = make_inputs(shape, torch.float64)
+    w = shape[3]
+    left[0, 1, 0, 0] = float("inf")
+    left[-1, 0, -1, w // 2] = -float("inf")
+    right[0, -1, 1, w - 1] = float("nan")
+    right[-1, 0, 0, 3] = float("inf")
+    left.requires_grad_()
+    right.requires_grad_()
+    out = edgestereo_ops.correlation1d(left, right, *shape[4:])
+    want = reference.correlation1d(left, right, *shape[4:])
+    assert torch.equal(out.isnan(), want.isnan()) and torch.equal(out.isinf(), want.isinf())
+    assert_close(out, want, equal_nan=True)
+    grad = torch.randn_like(out)
+    for got, ref in zip(torch.autograd.grad(out, (left, right), grad),
+                        torch.autograd.grad(want, (left, right), grad)):
+        assert torch.equal(got.isnan(), ref.isnan())
+        assert_close(got, ref, equal_nan=True)

@@ -17,16 +17,15 @@
 // so the inner loops are an aligned load plus broadcast FMAs (no unaligned
 // loads, no shuffles); the price is N - 1 extra diagonals at the band ends. The
 // output is read back along the diagonals with gathers from a small L1 buffer.
-// The backward is the same with the diagonals of grad_output (gathered) times
-// broadcast right (left) values from channel-transposed row copies, channels as
-// the accumulators:
-//     grad_left[c][x0 + l]  += G[l + t][x0 + l] * right[c][x0 - t]
-//     grad_right[c][j0 + l] += G[t - l][j0 + t] * left[c][j0 + t]
 // Narrow bands (small D, see narrow_band) skip the diagonals: unaligned loads of
-// the shifted rows, every lane useful.
-// Lanes whose pair falls outside the band or the row never take part (masked
-// FMAs at the band ends, 0 written where the output is outside), so non-finite
-// inputs propagate exactly as in the reference.
+// the shifted rows, every lane useful. Lanes whose pair falls outside the band
+// or the row never take part (masked at the band ends, 0 written where the
+// output is outside), so non-finite inputs propagate exactly as in the reference.
+//
+// The backward puts the channels in the lanes instead (see backward_lanes): from
+// channel-transposed row copies, a broadcast gradient value times an aligned
+// row of channels, a register window sliding along the band, and a transposing
+// store of the results; no diagonal waste, no gathers, no masks.
 #ifndef ES_ISA_NS
 #error "include through kernel_<isa>.cpp"
 #endif
@@ -227,10 +226,10 @@ int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 
 // A narrow band is cheaper without the N - 1 extra diagonals: plain unaligned
 // loads of the shifted rows instead of broadcasts (about half the FMA rate, but
-// every lane useful, and no gathers nor transposes). The crossovers are per ISA
-// (Tiles::narrow_fwd / narrow_bwd, measured at the main and residual sizes).
-inline bool narrow_band(int64_t D, bool backward) {
-  return D <= (backward ? Tiles::narrow_bwd : Tiles::narrow_fwd);
+// every lane useful, and no gathers nor transposes). The crossover is per ISA
+// (Tiles::narrow_fwd, measured at the main and residual sizes).
+inline bool narrow_band(int64_t D) {
+  return D <= Tiles::narrow_fwd;
 }
 
 // The displacements that pair some x with a column on the row, d_k in (-W, W):
@@ -336,7 +335,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   }
   // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane;
   // direct: tile rows are the displacements k in [0, nt).
-  const bool direct = narrow_band(D, false);
+  const bool direct = narrow_band(D);
   const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
   const int64_t ntiles = ceil_div(nd, Tiles::fwd_tt);
   const int64_t TT = max64(2, round_up(ceil_div(nd, ntiles), 2)), nt = ntiles * TT;
@@ -418,197 +417,182 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
 }
 
 // ---------------------------------------------------------------------------
-// Backward. One tile: TC channel accumulators over nt band steps; step u reads
-// the diagonal vector gd[u] and broadcasts col + u * colstep + c; only lanes
-// [lane_lo(u), lane_hi(u)) take part (the band ends).
-template <class T, int TC>
-void bwd_tile(const T* gd, int64_t nt, int64_t full_lo, int64_t full_hi, const int8_t* lanes,
-              const T* col, int64_t colstep, typename simd_isa::Vec<T>::R* out, PrefetchRun pf) {
+// Backward with the channels in the lanes. In class coordinates (x' pairs with
+// j' = x' - k, k in [0, D)), with G' the gradient rows (0 where a pair is off the
+// row) and RT / LT transposed row copies ([column][channel], 0 off the row):
+//     grad_left[x'][c]  = sum_k G'[k][x']      * RT[x' - k][c]
+//     grad_right[j'][c] = sum_k G'[k][j' + k]  * LT[j' + k][c]
+// A tile holds X columns by CV channel vectors; step k broadcasts one G' value
+// per column and reads the copy rows x + DIR k (DIR = -1 left, +1 right), which
+// slide by one row per step: X of them stay in registers (slot m mod X) and one
+// is loaded per step. All loads aligned, every FMA useful, no band-edge masks:
+// an off-row pair multiplies a zeroed G' by a zeroed copy row.
+constexpr int pos_mod(int a, int m) { return ((a % m) + m) % m; }
+
+template <class T, int X, int CV, int DIR>
+void lanes_tile(const T* g, int64_t gstep, const T* rows, int64_t cpd, int64_t D, T* out) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
-  R acc[TC];
-#pragma GCC unroll 32
-  for (int c = 0; c < TC; ++c) acc[c] = V::zero();
-  auto edge = [&](int64_t u) {
-    const R g = V::load(gd + u * N);
-    const T* cp = col + u * colstep;
-    const int lo = lanes[2 * u], hi = lanes[2 * u + 1];
-#pragma GCC unroll 32
-    for (int c = 0; c < TC; ++c) acc[c] = V::fmadd_range(g, V::bcast(cp + c), acc[c], lo, hi);
-  };
-  int64_t u = 0;
-  for (; u < full_lo; ++u) edge(u);
-  const T* cp = col + u * colstep;
-  const int64_t every = pf.count > 0 ? max64(1, (full_hi - full_lo) / pf.count) : nt + 1;
-  int64_t next = u;
-  for (; u < full_hi; ++u) {
-    if (u == next && pf.count > 0) {
-      __builtin_prefetch(pf.at, 0, 2);
-      pf.at += pf.stride, --pf.count, next += every;
+  R acc[X][CV], w[X][CV];
+#pragma GCC unroll 16
+  for (int x = 0; x < X; ++x)
+#pragma GCC unroll 4
+    for (int v = 0; v < CV; ++v) {
+      acc[x][v] = V::zero();
+      w[x][v] = V::load(rows + x * cpd + v * N);  // k = 0: column x reads row x
     }
-    __builtin_prefetch(cp + 4 * colstep);
-    __builtin_prefetch(cp + 4 * colstep + (TC - 1));
-    const R g = V::load(gd + u * N);
-#pragma GCC unroll 32
-    for (int c = 0; c < TC; ++c) acc[c] = V::fmadd(g, V::bcast(cp + c), acc[c]);
-    cp += colstep;
-  }
-  for (; u < nt; ++u) edge(u);
-  for (; pf.count > 0; --pf.count, pf.at += pf.stride) __builtin_prefetch(pf.at, 0, 2);
-#pragma GCC unroll 32
-  for (int c = 0; c < TC; ++c) out[c] = acc[c];
-}
-
-template <class T>
-using BwdTileFn = void (*)(const T*, int64_t, int64_t, int64_t, const int8_t*, const T*, int64_t,
-                           typename simd_isa::Vec<T>::R*, PrefetchRun);
-
-template <class T, int TC>
-BwdTileFn<T> bwd_tile_for() {
-  if constexpr (TC <= Tiles::bwd_tc) return &bwd_tile<T, TC>;
-  return nullptr;
-}
-
-// Channel tiles: as many of the widest as fit, the rest rounded up to a third of it.
-constexpr int64_t kTcUnit = Tiles::bwd_tc / 3;
-template <class T>
-BwdTileFn<T> pick_bwd_tile(int64_t tc) {
-  if (tc == kTcUnit) return bwd_tile_for<T, kTcUnit>();
-  if (tc == 2 * kTcUnit) return bwd_tile_for<T, 2 * kTcUnit>();
-  return bwd_tile_for<T, 3 * kTcUnit>();
-}
-
-// Narrow band (D <= Tiles::narrow_bwd), straight from native row copies with
-// unaligned loads:
-//   grad_left[c][x0 + l]  = sum_k G'[k][x0 + l] * right[c][x0 + l - k]
-//   grad_right[c][j0 + l] = sum_k G'[k][j0 + l + k] * left[c][j0 + l + k]
-// A tile: 8 channels (row pointers cols[c]) by XV vectors of N columns; per band
-// step the gradient vectors move by gstep and the channel rows by cstep.
-constexpr int kNarrowTc = 8;
-constexpr int kNarrowXv = Tiles::narrow_xv;
-
-template <class T>
-void bwdn_tile(const T* g0, int64_t gstep, int64_t D, const T* const* cols, int64_t cstep,
-               typename simd_isa::Vec<T>::R* out, PrefetchRun pf) {
-  using V = simd_isa::Vec<T>;
-  using R = typename V::R;
-  constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv;
-  R acc[TC][XV];
-  for (int c = 0; c < TC; ++c)
-    for (int v = 0; v < XV; ++v) acc[c][v] = V::zero();
-  const T* cp[TC];
-  for (int c = 0; c < TC; ++c) cp[c] = cols[c];
-  const int64_t every = pf.count > 0 ? max64(1, D / pf.count) : D + 1;
-  int64_t next = 0;
-  for (int64_t k = 0; k < D; ++k) {
-    if (k == next && pf.count > 0) {
-      __builtin_prefetch(pf.at, 0, 2);
-      pf.at += pf.stride, --pf.count, next += every;
-    }
-    R gv[XV];
-    for (int v = 0; v < XV; ++v) gv[v] = V::loadu(g0 + k * gstep + v * N);
-    for (int c = 0; c < TC; ++c) {
-      for (int v = 0; v < XV; ++v) acc[c][v] = V::fmadd(gv[v], V::loadu(cp[c] + v * N), acc[c][v]);
-      cp[c] += cstep;
+  for (int64_t k0 = 0; k0 < D; k0 += X) {
+#pragma GCC unroll 16
+    for (int kk = 0; kk < X; ++kk) {
+      const int64_t k = k0 + kk;
+      if (k >= D) break;
+      if (k > 0) {  // the row entering the window; it takes the slot of the one leaving
+        const int64_t m = DIR < 0 ? -k : X - 1 + k;
+        const int slot = DIR < 0 ? pos_mod(-kk, X) : pos_mod(X - 1 + kk, X);
+#pragma GCC unroll 4
+        for (int v = 0; v < CV; ++v) w[slot][v] = V::load(rows + m * cpd + v * N);
+      }
+      const T* gk = g + k * gstep;
+#pragma GCC unroll 16
+      for (int x = 0; x < X; ++x) {
+        const R gb = V::bcast(gk + x);
+        const int slot = pos_mod(x + DIR * kk, X);
+#pragma GCC unroll 4
+        for (int v = 0; v < CV; ++v) acc[x][v] = V::fmadd(gb, w[slot][v], acc[x][v]);
+      }
     }
   }
-  for (; pf.count > 0; --pf.count, pf.at += pf.stride) __builtin_prefetch(pf.at, 0, 2);
-  for (int c = 0; c < TC; ++c)
-    for (int v = 0; v < XV; ++v) out[c * XV + v] = acc[c][v];
+#pragma GCC unroll 16
+  for (int x = 0; x < X; ++x)
+#pragma GCC unroll 4
+    for (int v = 0; v < CV; ++v) V::store(out + x * cpd + v * N, acc[x][v]);
 }
 
 template <class T>
-void backward_narrow(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end,
-                     const Live& live) {
+using LanesTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
+
+// A transposed result ot[q][c] (q < nq, c < cg) waiting to be written, times
+// scale, to the channel rows first_row + c * plane at positions pos0 + S q. It is
+// written in slices between the tiles of the next phase: a burst of streamed
+// stores would stall on the write bandwidth, spread out they drain while the FMAs
+// run (the whole backward 20% faster at the main size).
+template <class T>
+struct PendingStore {
+  const T* ot = nullptr;
+  T* first_row = nullptr;
+  int64_t cpd = 0, nq = 0, cg = 0, plane = 0, pos0 = 0, S = 1;
+  T scale = T(1);
+  int64_t q = 0, c0 = 0;  // next block
+
+  int64_t blocks() const {
+    constexpr int N = simd_isa::Vec<T>::N;
+    return ot == nullptr ? 0 : ceil_div(nq, N) * ceil_div(cg, N);
+  }
+  // Writes up to n blocks of N columns by N channels.
+  void step(int64_t n) {
+    using V = simd_isa::Vec<T>;
+    using R = typename V::R;
+    constexpr int N = V::N;
+    if (ot == nullptr) return;
+    const R sc = V::set1(scale);
+    for (; n > 0 && q < nq; --n) {
+      R v[N];
+      for (int e = 0; e < N; ++e) v[e] = V::load(ot + (q + e) * cpd + c0);
+      V::transpose(v);
+      const int cnt = static_cast<int>(min64(N, nq - q));
+      for (int64_t c = 0; c < N && c0 + c < cg; ++c)
+        store_lanes(first_row + (c0 + c) * plane, pos0 + S * q, S, V::mul(v[c], sc), cnt);
+      c0 += N;
+      if (c0 >= cg) c0 = 0, q += N;
+    }
+    if (q >= nq) ot = nullptr;
+  }
+  void finish() { step(int64_t(1) << 62); }
+};
+
+template <class T>
+void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end,
+                    const Live& live) {
   using V = simd_isa::Vec<T>;
-  using R = typename V::R;
-  constexpr int N = V::N, TC = kNarrowTc, XV = kNarrowXv, NX = N * XV;
+  constexpr int N = V::N;
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
-  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, NX);
+  // One channel vector per tile (and wider tiles) when the group fits in one.
+  const bool one = cg <= N;
+  constexpr int X1 = Tiles::lanes_x1, X2 = Tiles::lanes_x2;
+  const int64_t X = one ? X1 : X2, CB = one ? N : 2 * N;
+  const LanesTileFn<T> tile_left = one ? &lanes_tile<T, X1, 1, -1> : &lanes_tile<T, X2, 2, -1>;
+  const LanesTileFn<T> tile_right = one ? &lanes_tile<T, X1, 1, 1> : &lanes_tile<T, X2, 2, 1>;
+  const int64_t cpd = round_up(cg, CB);
+  const int64_t xn_max = ceil_div(W, S);
+  const int64_t xt_max = round_up(xn_max, X) + X;  // tiled columns of either gradient (+ slack)
   const int64_t shift = ceil_div(live.min_disp < 0 ? -live.min_disp : live.min_disp, S) + 1;
-  // Row copies over x' in [wlo, whi) (gradient, left) and j' in [-(D-1), xp) (right).
-  const int64_t span_max = xp_max + 2 * shift + D + 2 * NX;
-  const int64_t gpitch = odd_pitch<T>(span_max, N), rpitch = odd_pitch<T>(xp_max + D + N, N);
+  // G' columns x' in [wlo, whi) with wlo >= -shift and whi <= xt_max + shift + D.
+  const int64_t span_max = xt_max + 2 * shift + D + N;
+  const int64_t gpitch = odd_pitch<T>(span_max, N);
+  const int64_t ot_rows = round_up(xt_max, N);
   Carver<T> cv;
-  const int64_t o_g = cv.take(D * gpitch), o_l = cv.take(cg * gpitch), o_r = cv.take(cg * rpitch);
-  const int64_t o_z = cv.take(span_max + rpitch), o_acc = cv.take(TC * XV * N);
+  const int64_t o_g = cv.take(D * gpitch), o_t = cv.take((xt_max + D + N) * cpd);
+  const int64_t o_o = cv.take(ot_rows * cpd), o_o2 = cv.take(ot_rows * cpd);
   T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
-  T* const GR = buf + o_g;  // G'[k][x' - wlo], 0 where (x, x - d_k) is off the row
-  T* const LS = buf + o_l;  // left[c][x' - wlo]
-  T* const RS = buf + o_r;  // right[c][j' + D - 1]
-  T* const Z = buf + o_z;   // zero row standing in for the channels past the group
-  R* const ACC = reinterpret_cast<R*>(buf + o_acc);
-  std::memset(Z, 0, size_t(span_max + rpitch) * sizeof(T));
-  const R scale = V::set1(T(1) / T(cg));
-  const T* cols[TC];
-  RowPrefetch<T> pf;
+  T* const GR = buf + o_g;  // G'[k][x' - wlo]
+  T* const CT = buf + o_t;  // RT[j' + D - 1] or LT[x' - jl] (one at a time)
+  T* const OT[2] = {buf + o_o, buf + o_o2};  // result rows [column][channel], by phase parity
+  const T* crow[N];
+  PendingStore<T> pending;
+  int cur = 0;
+  // A phase: tiles (x0 over [0, nt) by X, per channel block) writing OT[cur] while
+  // the previous phase's result is written out; then this result becomes pending.
+  auto phase = [&](auto tile_at, int64_t nt, T* first_row, int64_t nq, int64_t pos0) {
+    const int64_t tiles = ceil_div(cg, CB) * ceil_div(nt, X);
+    const int64_t per_tile = ceil_div(pending.blocks(), max64(tiles, 1));
+    for (int64_t c0 = 0; c0 < cg; c0 += CB)
+      for (int64_t x0 = 0; x0 < nt; x0 += X) {
+        tile_at(x0, c0, OT[cur] + x0 * cpd + c0);
+        pending.step(per_tile);
+      }
+    pending.finish();
+    pending = PendingStore<T>{OT[cur], first_row, cpd, nq, cg, s.H * s.W, pos0, S, T(1) / T(cg)};
+    cur ^= 1;
+  };
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
-    pf.reset(s, 0, 0);
-    if (item + 1 < end && S == 1) {
-      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
-      const int64_t g1 = (item + 1) / (s.H * s.B);
-      pf.reset(s, b1, y1);
-      pf.add(p.grad_out, s.G * DA, g1 * DA + kp, D);
-      if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
-      if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
-    }
-    const int64_t pf_step =
-        ceil_div(pf.total(), ceil_div(W, NX) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
-                                 ceil_div(cg, TC));
     for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
-      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, NX);
+      const int64_t Xn = r < W ? ceil_div(W - r, S) : 0, Xt = round_up(Xn, X);
       const int64_t jb = r - live.min_disp;  // position of class column j' = 0
       const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
-      const int64_t Jp = round_up(max64(jh - jl, 0), NX);
-      const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
+      const int64_t Jt = round_up(max64(jh - jl, 0), X);
+      const int64_t wlo = min64(0, jl), whi = max64(Xt, jl + Jt + D);
       for (int64_t k = 0; k < D; ++k) {
         const int64_t d = live.min_disp + k * S;
         stage_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + k, y), r + S * wlo, S,
                   max64(0, d), min64(W, W + d), whi - wlo, GR + k * gpitch);
       }
-      if (p.grad_left) {
-        for (int64_t c = 0; c < cg; ++c)
-          stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb - S * (D - 1), S, 0, W,
-                    Xp + D - 1, RS + c * rpitch);
-        for (int64_t x0 = 0; x0 < Xp; x0 += NX) {
-          for (int64_t c0 = 0; c0 < cg; c0 += TC) {
-            // Channel c at k = 0 reads right column j' = x0 (+ lane): RS + x0 + D - 1.
-            for (int c = 0; c < TC; ++c)
-              cols[c] = (c0 + c < cg ? RS + (c0 + c) * rpitch : Z) + x0 + D - 1;
-            bwdn_tile(GR + (x0 - wlo), gpitch, D, cols, -1, ACC, pf.take(s, pf_step));
-            for (int64_t c = 0; c < TC && c0 + c < cg; ++c)
-              for (int v = 0; v < XV; ++v) {
-                const int64_t xv = x0 + v * N;
-                if (xv >= Xn) break;
-                store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * xv, S,
-                            V::mul(ACC[c * XV + v], scale), static_cast<int>(min64(N, Xn - xv)));
-              }
-          }
+      // Transposed copy of rows src at positions pos0 + S q, q in [0, nq).
+      auto stage_t = [&](const T* src, int64_t pos0, int64_t nq) {
+        for (int64_t c0 = 0; c0 < cg; c0 += N) {
+          const int64_t nr = min64(N, cg - c0);
+          for (int64_t l = 0; l < nr; ++l) crow[l] = plane_row(src, s, s.C, b, g * cg + c0 + l, y);
+          pack(crow, nr, pos0, S, 0, W, nq, CT + c0, cpd);
         }
+      };
+      if (p.grad_left && Xn > 0) {
+        stage_t(p.right, jb - S * (D - 1), Xt + D - 1);  // j' in [-(D - 1), Xt)
+        phase([&](int64_t x0, int64_t c0, T* out) {
+                tile_left(GR + (x0 - wlo), gpitch, CT + (x0 + D - 1) * cpd + c0, cpd, D, out);
+              },
+              Xt, plane_row(p.grad_left, s, s.C, b, g * cg, y), Xn, r);
       }
       if (p.grad_right && jh > jl) {
-        for (int64_t c = 0; c < cg; ++c)
-          stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r + S * wlo, S, 0, W, whi - wlo,
-                    LS + c * gpitch);
-        for (int64_t j0 = jl; j0 < jh; j0 += NX) {
-          for (int64_t c0 = 0; c0 < cg; c0 += TC) {
-            for (int c = 0; c < TC; ++c)
-              cols[c] = (c0 + c < cg ? LS + (c0 + c) * gpitch : Z) + (j0 - wlo);
-            bwdn_tile(GR + (j0 - wlo), gpitch + 1, D, cols, 1, ACC, pf.take(s, pf_step));
-            for (int64_t c = 0; c < TC && c0 + c < cg; ++c)
-              for (int v = 0; v < XV; ++v) {
-                const int64_t jv = j0 + v * N;
-                if (jv >= jh) break;
-                store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * jv, S,
-                            V::mul(ACC[c * XV + v], scale), static_cast<int>(min64(N, jh - jv)));
-              }
-          }
-        }
+        stage_t(p.left, r + S * jl, Jt + D - 1);  // x' in [jl, jl + Jt + D - 1)
+        phase([&](int64_t j0, int64_t c0, T* out) {
+                tile_right(GR + (jl + j0 - wlo), gpitch + 1, CT + j0 * cpd + c0, cpd, D, out);
+              },
+              Jt, plane_row(p.grad_right, s, s.C, b, g * cg, y), jh - jl, jb + S * jl);
       }
     }
   }
+  pending.finish();
   simd_isa::stream_fence();
 }
 
@@ -623,137 +607,7 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
     }
     return;
   }
-  if (narrow_band(live.D, true)) return backward_narrow(s, p, begin, end, live);
-  using V = simd_isa::Vec<T>;
-  using R = typename V::R;
-  constexpr int N = V::N;
-  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
-  const int64_t cpd = round_up(cg, max64(N, kTcUnit));  // channel pitch of the transposed copies
-  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
-  // x' window of the gradient and left copies: [min(0, j'lo), max(xp, j'lo + jp + D + N)),
-  // with j'lo in (-(|min| / S) - 1, |min| / S + 1); bounded by this width:
-  const int64_t span_max =
-      xp_max + 2 * (ceil_div(live.min_disp < 0 ? -live.min_disp : live.min_disp, S) + N) + D + 2 * N;
-  const int64_t gpitch = odd_pitch<T>(span_max, N), ng = D + N - 1;
-  Carver<T> cv;
-  const int64_t o_g = cv.take((D + 2 * N) * gpitch), o_lt = cv.take(span_max * cpd);
-  const int64_t o_rt = cv.take((xp_max + N - 1 + D) * cpd), o_gd = cv.take(ng * N);
-  const int64_t o_acc = cv.take(Tiles::bwd_tc * N), o_ln = cv.take(ng * 2);
-  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
-  T* const G1 = buf + o_g;  // G'[k + N][x' - wlo], rows -N..-1 and D..D+N-1 are 0
-  T* const LT = buf + o_lt;
-  T* const RT = buf + o_rt;
-  T* const GD = buf + o_gd;
-  R* const ACC = reinterpret_cast<R*>(buf + o_acc);
-  int8_t* const lanes = reinterpret_cast<int8_t*>(buf + o_ln);
-  const R scale = V::set1(T(1) / T(cg));
-  // Channel tiles of equal width (multiples of kTcUnit), the last one narrower.
-  const int64_t tc_max = round_up(ceil_div(cg, ceil_div(cg, Tiles::bwd_tc)), kTcUnit);
-  const T* crow[N];
-  RowPrefetch<T> pf;
-  for (int64_t item = begin; item < end; ++item) {
-    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
-    pf.reset(s, 0, 0);
-    if (item + 1 < end && S == 1) {
-      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
-      const int64_t g1 = (item + 1) / (s.H * s.B);
-      pf.reset(s, b1, y1);
-      pf.add(p.grad_out, s.G * DA, g1 * DA + kp, D);
-      if (p.grad_left) pf.add(p.right, s.C, g1 * cg, cg);
-      if (p.grad_right) pf.add(p.left, s.C, g1 * cg, cg);
-    }
-    const int64_t pf_step =
-        ceil_div(pf.total(), ceil_div(W, N) * ((p.grad_left ? 1 : 0) + (p.grad_right ? 1 : 0)) *
-                                 ceil_div(cg, tc_max));
-    for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
-      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
-      const int64_t jb = r - live.min_disp;  // position of class column j' = 0 (right / grad_right)
-      // grad_right outputs: j' in [jl, jh) (positions jb + S j' on the row).
-      const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
-      const int64_t Jp = round_up(max64(jh - jl, 0), N);
-      const int64_t wlo = min64(0, jl), whi = max64(Xp, jl + Jp + D + N);
-      const int64_t rlo = -(D - 1);  // right columns j' in [rlo, Xp + N - 1)
-      // Gradient rows, 0 where the pair (x, x - d_k) is off the row.
-      std::memset(G1, 0, size_t(N * gpitch) * sizeof(T));
-      std::memset(G1 + (D + N) * gpitch, 0, size_t(N * gpitch) * sizeof(T));
-      for (int64_t k = 0; k < D; ++k) {
-        const int64_t d = live.min_disp + k * S;
-        stage_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + k, y), r + S * wlo, S,
-                  max64(0, d), min64(W, W + d), whi - wlo, G1 + (k + N) * gpitch);
-      }
-      auto stage_t = [&](const T* src, int64_t pos0, int64_t n, T* dst) {
-        for (int64_t c0 = 0; c0 < cg; c0 += N) {
-          const int64_t nr = min64(N, cg - c0);
-          for (int64_t l = 0; l < nr; ++l) crow[l] = plane_row(src, s, s.C, b, g * cg + c0 + l, y);
-          pack(crow, nr, pos0, S, 0, W, n, dst + c0, cpd);
-        }
-      };
-      if (p.grad_left) {
-        stage_t(p.right, jb + S * rlo, Xp + N - 1 - rlo, RT);
-        // Diagonal t in [-(N-1), D-1]: lane l <-> k = l + t (valid lanes [max(0,-t), min(N, D-t))).
-        int64_t full_lo = ng, full_hi = ng;
-        for (int64_t u = 0; u < ng; ++u) {
-          const int64_t t = u - (N - 1);
-          lanes[2 * u] = static_cast<int8_t>(max64(0, -t));
-          lanes[2 * u + 1] = static_cast<int8_t>(min64(N, D - t));
-          const bool full = t >= 0 && D - t >= N;
-          if (full && full_lo == ng) full_lo = u;
-          if (full) full_hi = u + 1;
-        }
-        if (full_lo == ng) full_lo = full_hi = 0;
-        const typename V::I idx = V::index(gpitch + 1);
-        for (int64_t x0 = 0; x0 < Xp; x0 += N) {
-          for (int64_t u = 0; u < ng; ++u) {
-            const int64_t t = u - (N - 1);
-            V::store(GD + u * N, V::gather(G1 + (t + N) * gpitch + (x0 - wlo), idx, 0, N));
-          }
-          const int nx = static_cast<int>(min64(N, Xn - x0));
-          // Broadcast right column j' = x0 - t, t = u - (N - 1): decreasing with u.
-          const T* col = RT + (x0 + N - 1 - rlo) * cpd;
-          for (int64_t c0 = 0; c0 < cg;) {
-            const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
-            pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, -cpd, ACC,
-                                 pf.take(s, pf_step));
-            for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
-              store_lanes(plane_row(p.grad_left, s, s.C, b, g * cg + c0 + c, y), r + S * x0, S,
-                          V::mul(ACC[c], scale), nx);
-            c0 += tc;
-          }
-        }
-      }
-      if (p.grad_right && jh > jl) {
-        stage_t(p.left, r + S * wlo, whi - wlo, LT);
-        // Step t in [0, D + N - 1): left column x' = j0 + t, lane l <-> k = t - l
-        // (valid lanes [max(0, t - D + 1), min(N, t + 1))).
-        int64_t full_lo = ng, full_hi = ng;
-        for (int64_t t = 0; t < ng; ++t) {
-          lanes[2 * t] = static_cast<int8_t>(max64(0, t - D + 1));
-          lanes[2 * t + 1] = static_cast<int8_t>(min64(N, t + 1));
-          const bool full = t - D + 1 <= 0 && t + 1 >= N;
-          if (full && full_lo == ng) full_lo = t;
-          if (full) full_hi = t + 1;
-        }
-        if (full_lo == ng) full_lo = full_hi = 0;
-        const typename V::I idx = V::index(-gpitch);
-        for (int64_t j0 = jl; j0 < jh; j0 += N) {
-          for (int64_t t = 0; t < ng; ++t)
-            V::store(GD + t * N, V::gather(G1 + (t + N) * gpitch + (j0 + t - wlo), idx, 0, N));
-          const int nj = static_cast<int>(min64(N, jh - j0));
-          const T* col = LT + (j0 - wlo) * cpd;
-          for (int64_t c0 = 0; c0 < cg;) {
-            const int64_t tc = min64(tc_max, round_up(cg - c0, kTcUnit));
-            pick_bwd_tile<T>(tc)(GD, ng, full_lo, full_hi, lanes, col + c0, cpd, ACC,
-                                 pf.take(s, pf_step));
-            for (int64_t c = 0; c < tc && c0 + c < cg; ++c)
-              store_lanes(plane_row(p.grad_right, s, s.C, b, g * cg + c0 + c, y), jb + S * j0, S,
-                          V::mul(ACC[c], scale), nj);
-            c0 += tc;
-          }
-        }
-      }
-    }
-  }
-  simd_isa::stream_fence();
+  backward_lanes(s, p, begin, end, live);
 }
 
 }  // namespace

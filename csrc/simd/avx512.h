@@ -16,11 +16,11 @@ namespace {
 // Register blocking of the correlation kernels (32 zmm registers).
 struct Tiles {
   static constexpr int fwd_tt = 28;  // most diagonals per forward tile (accumulators)
-  static constexpr int bwd_tc = 24;  // most channels per backward tile (accumulators)
+  // Columns per channels-in-lanes backward tile, with 1 or 2 channel vectors
+  // (X CV accumulators + X CV window registers).
+  static constexpr int lanes_x1 = 15, lanes_x2 = 7;
   // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
   static constexpr int64_t narrow_fwd = 16;
-  static constexpr int narrow_xv = 3;  // x vectors per narrow backward tile (8 channels each)
-  static constexpr int64_t narrow_bwd = 32;
 };
 
 inline __mmask16 lane_mask16(int lo, int hi) {

@@ -13,11 +13,11 @@ namespace {
 // Register blocking of the correlation kernels (16 registers of 16 bytes on x86-64).
 struct Tiles {
   static constexpr int fwd_tt = 12;
-  static constexpr int bwd_tc = 12;
+  // Columns per channels-in-lanes backward tile, with 1 or 2 channel vectors
+  // (X CV accumulators + X CV window registers).
+  static constexpr int lanes_x1 = 7, lanes_x2 = 3;
   // Largest band (D) run without the diagonals (see correlation1d/kernel_impl.h).
   static constexpr int64_t narrow_fwd = 1 << 30;
-  static constexpr int narrow_xv = 1;  // x vectors per narrow backward tile (8 channels each)
-  static constexpr int64_t narrow_bwd = 1 << 30;
 };
 
 inline void stream_fence() {}
