@@ -21,7 +21,8 @@ openmp = ["-fopenmp"] if "OpenMP" in torch.__config__.parallel_info() else []
 cxx_flags = ["-O3", "-fno-math-errno", "-Wall", "-Wno-unknown-pragmas", *openmp]
 if os.environ.get("EDGESTEREO_SANITIZE"):
     # ASan + UBSan build for the memory-safety test run (see .ci/run).
-    # (No output cache there: each buffer is freed at once, so a use after free is caught.)
+    # (Output cache off by default there: each buffer is freed at once, so a use after
+    # free is caught.)
     cxx_flags += ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g",
                   "-DEDGESTEREO_NO_OUTPUT_CACHE"]
 

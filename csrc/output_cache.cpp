@@ -24,16 +24,19 @@ constexpr size_t kMinBytes = size_t(4) << 20;
 
 int64_t limit_from_env() {
 #ifdef EDGESTEREO_NO_OUTPUT_CACHE
-  return 0;  // sanitizer builds: every buffer freed at once, so use-after-free is caught
+  // Sanitizer builds: off unless asked for, so every buffer is freed at once and a
+  // use after free is caught.
+  const int64_t fallback = 0;
 #else
+  const int64_t fallback = int64_t(1024) << 20;
+#endif
   const char* v = std::getenv("EDGESTEREO_OPS_CACHE_MB");
-  if (v == nullptr || *v == '\0') return int64_t(1024) << 20;
+  if (v == nullptr || *v == '\0') return fallback;
   char* end = nullptr;
   const long long mb = std::strtoll(v, &end, 10);
   TORCH_CHECK_VALUE(end != v && *end == '\0' && mb >= 0,
                     "EDGESTEREO_OPS_CACHE_MB: expected a whole number of MiB >= 0, got '", v, "'");
   return int64_t(mb) << 20;
-#endif
 }
 
 class Cache {
@@ -54,8 +57,8 @@ class Cache {
       }
       ++misses_;
     }
-    void* p = std::aligned_alloc(kHuge, bytes);
-    if (p == nullptr) throw std::bad_alloc();
+    void* p = nullptr;  // (posix_memalign: aligned_alloc wants a size multiple of the alignment)
+    if (posix_memalign(&p, kHuge, bytes) != 0 || p == nullptr) throw std::bad_alloc();
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
     madvise(p, bytes, MADV_HUGEPAGE);  // a hint; harmless where THP is off
 #endif

@@ -1,5 +1,6 @@
 """The cache of large output buffers (csrc/output_cache.h): reused buffers give the
 same results as fresh ones, the limit and empty_output_cache() are honoured."""
+import os
 import subprocess
 import sys
 
@@ -91,9 +92,10 @@ def test_bad_limit(bad):
 
 def test_environment_variable():
     code = "import edgestereo_ops as e; print(e.output_cache_info()['limit_bytes'])"
-    out = subprocess.run([sys.executable, "-c", code], env={"EDGESTEREO_OPS_CACHE_MB": "3"},
+    env = dict(os.environ)  # (keeps PYTHONPATH / LD_PRELOAD of a sanitizer run)
+    out = subprocess.run([sys.executable, "-c", code], env={**env, "EDGESTEREO_OPS_CACHE_MB": "3"},
                          capture_output=True, text=True, check=True)
     assert int(out.stdout) == 3 << 20
-    bad = subprocess.run([sys.executable, "-c", code], env={"EDGESTEREO_OPS_CACHE_MB": "lots"},
+    bad = subprocess.run([sys.executable, "-c", code], env={**env, "EDGESTEREO_OPS_CACHE_MB": "lots"},
                          capture_output=True, text=True)
     assert bad.returncode != 0 and "EDGESTEREO_OPS_CACHE_MB: expected a whole number" in bad.stderr
