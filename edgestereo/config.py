@@ -20,11 +20,15 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``loss``: the weights of :class:`edgestereo.losses.DisparityLoss` and
   :class:`edgestereo.losses.EdgeLoss`;
 - ``stage1``, ``stage2``, ``stage3``: ``iterations``, ``batch_size`` (the global batch, over
-  all processes), ``lr``, ``momentum``, ``weight_decay``, ``power`` (poly), ``max_seconds``
+  all processes), ``lr``, ``momentum``, ``weight_decay``, ``power`` (poly), ``clip_grad_norm``
+  (``null`` = no clipping, the paper's SGD; else the global gradient norm is clipped), ``max_seconds``
   (a wall-clock cap; ``null`` = none), ``crop`` (``null`` = ``data.crop``); ``stage3`` also
   ``edge_loss_weight``;
-- ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations);
-- ``val``: ``batch_size``, ``edge_thresholds`` (for ODS/OIS), ``gt_range``.
+- ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations),
+  ``threads`` (torch intra-op threads per process; ``null`` = torch's default),
+  ``zero_init_residual`` (start each residual-pyramid step as the identity, see :mod:`edgestereo.train`);
+- ``val``: ``batch_size``, ``max_pairs`` (the first N pairs; ``null`` = all), ``edge_thresholds``
+  (for ODS/OIS), ``gt_range``.
 """
 from __future__ import annotations
 
@@ -47,7 +51,8 @@ class ConfigError(ValueError):
 
 def _stage(iterations, batch_size, lr, weight_decay, **extra):
     return {"iterations": iterations, "batch_size": batch_size, "lr": lr, "momentum": 0.9,
-            "weight_decay": weight_decay, "power": 0.9, "max_seconds": None, "crop": None, **extra}
+            "weight_decay": weight_decay, "power": 0.9, "clip_grad_norm": None, "max_seconds": None,
+            "crop": None, **extra}
 
 
 # The paper's settings where the issue quotes them (momentum 0.9, poly power 0.9, the
@@ -83,8 +88,9 @@ DEFAULTS: dict = {
     "stage1": _stage(40000, 8, 0.01, 0.0002),
     "stage2": _stage(200000, 4, 0.01, 0.0001),
     "stage3": _stage(100000, 4, 0.001, 0.0001, edge_loss_weight=1.0),
-    "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000},
-    "val": {"batch_size": 1, "edge_thresholds": 99, "gt_range": None},
+    "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000, "threads": None,
+              "zero_init_residual": False},
+    "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": 99, "gt_range": None},
 }
 
 # Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
@@ -255,6 +261,8 @@ def validate(config: dict) -> dict:
             _positive(f"{p}.{key}", s[key], allow_zero=key != "lr", kind=(int, float))
         if s["max_seconds"] is not None:
             _positive(f"{p}.max_seconds", s["max_seconds"], kind=(int, float))
+        if s["clip_grad_norm"] is not None:
+            _positive(f"{p}.clip_grad_norm", s["clip_grad_norm"], kind=(int, float))
         c = s["crop"]
         if c is not None and (not isinstance(c, (list, tuple)) or len(c) != 2
                               or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
@@ -263,7 +271,11 @@ def validate(config: dict) -> dict:
     t = config["train"]
     for key in ("micro_batches", "log_every", "checkpoint_every"):
         _positive(f"train.{key}", t[key])
+    if t["threads"] is not None:
+        _positive("train.threads", t["threads"])
     _positive("val.batch_size", config["val"]["batch_size"])
+    if config["val"]["max_pairs"] is not None:
+        _positive("val.max_pairs", config["val"]["max_pairs"])
     _positive("val.edge_thresholds", config["val"]["edge_thresholds"])
     r = config["val"]["gt_range"]
     if r is not None and (not isinstance(r, (list, tuple)) or len(r) != 2 or not r[0] < r[1]):

@@ -20,7 +20,7 @@ The stages (``stageN`` sections of the config, see :mod:`edgestereo.config`):
    loss is added with weight ``stage3.edge_loss_weight`` (our choice, 1.0), so that the edge
    branch keeps detecting edges instead of drifting to whatever lowers the smoothness term.
 
-Each stage: SGD with momentum, weight decay, and the poly rate
+Each stage: SGD with momentum, weight decay, optional gradient-norm clipping, and the poly rate
 ``lr = base * (1 - iter / max_iter) ^ power`` (:mod:`edgestereo.schedule`). A stage with
 ``iterations: 0`` is skipped; a model without an edge branch skips stage 1. After each stage the
 model is evaluated on ``data.val`` and the EPE is printed next to the EPE of a constant
@@ -106,7 +106,7 @@ CHECKPOINT_NAME, LOG_NAME, PLOT_NAME = "checkpoint.pt", "train_log.csv", "traini
 CONFIG_NAME, SUMMARY_NAME = "config.yaml", "summary.json"
 STATE_VERSION = 1
 # Config keys that may differ when resuming (they change neither the data stream nor the maths).
-RESUMABLE_CHANGES = {"data.workers", "train.log_every", "train.checkpoint_every", "train.micro_batches",
+RESUMABLE_CHANGES = {"data.workers", "train.log_every", "train.checkpoint_every", "train.micro_batches", "train.threads",
                      "stage1.max_seconds", "stage2.max_seconds", "stage3.max_seconds"}
 _STOP_TIME, _STOP_ASKED, _STOP_SIGNAL = 1, 2, 100  # stop codes; a signal is 100 + signum
 
@@ -298,6 +298,19 @@ def set_stage_mode(model: EdgeStereo, stage: int) -> list[nn.Parameter]:
     return params
 
 
+def zero_init_residual(model: EdgeStereo) -> None:
+    """Zeroes the last convolution (weights and bias) of every residual-pyramid step, so that
+    ``disp_s = up(disp_2s) + disp_res_s`` starts as the identity (as ResNets zero the last
+    BatchNorm of each residual branch, Goyal et al. 2017). Its gradient is still non-zero, so the
+    step learns; what it avoids is a random residual that adds noise to every finer scale, which
+    with small heads (the tiny preset's 4-channel ones) SGD tends to "fix" by switching the
+    head's ReLUs off for good."""
+    for s in model.scales[1:]:
+        conv = getattr(getattr(model, f"rp{s}"), f"disp_res_{s}")[0]
+        nn.init.zeros_(conv.weight)
+        nn.init.zeros_(conv.bias)
+
+
 def _train_mode_bn(model: nn.Module) -> list[nn.Module]:
     return [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm) and m.training
             and m.track_running_stats]
@@ -340,6 +353,7 @@ class _Stepper:
         if stage > 1:
             self.disp_loss = DisparityLoss(L["weights_r"], L["weights_sm"], L["beta"], L["smoothness"], ops=backend)
         self.edge_weight = cfg["stage3"]["edge_loss_weight"] if stage == 3 and edge_loss_on else 0.0
+        self.params, self.clip = params, s["clip_grad_norm"]
 
     def _loss(self, mb):
         if self.stage == 1:
@@ -387,6 +401,8 @@ class _Stepper:
             for b, a in zip(floats, acc):
                 b.copy_(a.div_(self.micro))
         D.all_reduce_mean_(floats, self.dist)
+        if self.clip is not None:  # after DDP's all-reduce: every rank clips the same gradient
+            sums["grad_norm"] = float(torch.nn.utils.clip_grad_norm_(self.params, self.clip))
         self.optimizer.step()
         return sums
 
@@ -403,6 +419,8 @@ def evaluate(model: EdgeStereo, dataset, constant: float, cfg: dict) -> dict:
     rng = None if v["gt_range"] is None else tuple(v["gt_range"])
     ours, const = DisparityMetrics(rng), DisparityMetrics(rng)
     edges = None
+    if v["max_pairs"] is not None and v["max_pairs"] < len(dataset):
+        dataset = torch.utils.data.Subset(dataset, range(v["max_pairs"]))
     loader = DataLoader(dataset, batch_size=v["batch_size"], shuffle=False, num_workers=0)
     try:
         for batch in loader:
@@ -444,7 +462,7 @@ def mean_disparity(dataset, pairs: int) -> float:
 def _columns(scales) -> list[str]:
     return (["kind", "stage", "iteration", "step", "lr", "loss", "edge_loss", "edge_fuse", "disparity_loss"]
             + [f"l1_s{s}" for s in scales] + [f"smooth_s{s}" for s in scales]
-            + ["pairs_per_s", "wall_s", "val_epe", "val_d3", "const_epe", "edge_ods"])
+            + ["grad_norm", "pairs_per_s", "wall_s", "val_epe", "val_d3", "const_epe", "edge_ods"])
 
 
 class CsvLog:
@@ -582,6 +600,7 @@ class _Run:
         self.done_iterations: dict = {}
         self.constant = None
         self._datasets: dict = {}
+        self._samplers: dict = {}
 
     def log(self, msg: str) -> None:
         if self.dist.is_main:
@@ -599,10 +618,19 @@ class _Run:
             "train_config": self.cfg, "stage": stage, "iteration": iteration, "stage_done": stage_done,
             "optimizer": None if stepper is None else stepper.optimizer.state_dict(),
             "schedule": None if stepper is None else stepper.schedule.state_dict(),
-            "rng": _rng_state(), "data_state": self.data_state, "results": self.results,
+            "rng": _rng_state(), "data_state": self._data_state(stage, iteration), "results": self.results,
             "elapsed": self.elapsed, "done_iterations": self.done_iterations, "constant": self.constant,
             "world_size": self.dist.world_size, "ops": self.backend.name,
         }
+
+    def _data_state(self, stage: int, iteration: int) -> dict:
+        """Where the data stream stands (informative: the stream is a function of these)."""
+        state = {"seed": self.cfg["seed"], "stage": stage, "iteration": iteration}
+        sampler = self._samplers.get(stage)
+        if sampler is not None:
+            epoch, batch = sampler.position(iteration)
+            state.update(epoch=epoch, batch_in_epoch=batch, global_batch=sampler.batch, dataset_length=sampler.n)
+        return state
 
     def save(self, *args, **kwargs) -> None:
         if self.dist.is_main:
@@ -626,6 +654,7 @@ class _Run:
         size = tuple(first[keys[0]].shape[-2:])
         sampler = StageBatches(len(data), s["batch_size"], cfg["seed"], stage, start, iterations,
                                dist.rank, dist.world_size)
+        self._samplers[stage] = sampler
         if (s["batch_size"] // dist.world_size) % cfg["train"]["micro_batches"]:
             raise ConfigError(f"train.micro_batches: {cfg['train']['micro_batches']} does not divide the "
                               f"per-process batch {s['batch_size'] // dist.world_size} of stage {stage}")
@@ -661,8 +690,22 @@ class _Run:
         stop = 0
         it = start
         t0 = time.perf_counter()
+        batches = iter(loader)
         try:
-            for batch in loader:
+            while True:
+                try:
+                    batch = next(batches)
+                except StopIteration:
+                    break
+                except Exception:
+                    # A data error (unreadable file, ...): keep the progress made so far. (With
+                    # several processes the others are inside a collective; they time out.)
+                    if not dist.enabled:
+                        self.save(stage, it, False, stepper)
+                        print(f"edgestereo train: data error in stage {stage} after iteration {it}; "
+                              f"checkpoint saved to {self.ckpt} (fix the data, then --resume)",
+                              file=sys.stderr, flush=True)
+                    raise
                 lr = stepper.schedule.apply()
                 terms = stepper.step(batch)
                 stepper.schedule.step()
@@ -779,6 +822,8 @@ class _Run:
         if len(cfg["loss"]["weights_r"]) != len(scales):
             raise ConfigError(f"loss.weights_r: expected {len(scales)} weights for {self.model_cfg['pyramid']} "
                               f"(scales {scales}), got {len(cfg['loss']['weights_r'])}")
+        if cfg["train"]["zero_init_residual"] and state is None:
+            zero_init_residual(self.model)
         position = (0, 0, True)  # (stage, iteration, stage done) reached so far
         if state is not None:
             self.model.load_state_dict(state["model"])
@@ -788,7 +833,6 @@ class _Run:
             self.constant = state["constant"]
             position = (state["stage"], state["iteration"], state["stage_done"])
             _set_rng_state(state["rng"])
-        self.data_state = {}
         if dist.is_main:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / CONFIG_NAME).write_text(dump_config(cfg))
@@ -823,8 +867,6 @@ class _Run:
             start, rs = 0, None
             if stage == position[0] and not position[2]:
                 start, rs = position[1], state
-            self.data_state = {"seed": cfg["seed"], "stage": stage, "batch_size": cfg[f"stage{stage}"]["batch_size"],
-                               "start_iteration": start}
             self.run_stage(stage, start, rs, signals)
         return self.results
 
@@ -853,6 +895,7 @@ def train(config, output_dir, *, ops="native", progress=True, max_seconds_per_st
     """
     t0 = time.perf_counter()
     out = Path(output_dir)
+    threads = torch.get_num_threads()
     dist = D.setup()
     try:
         if resume and config is None:
@@ -861,6 +904,8 @@ def train(config, output_dir, *, ops="native", progress=True, max_seconds_per_st
         if not isinstance(cfg, dict):
             raise ConfigError(f"config: expected a dict or a config file, got {type(cfg).__name__}")
         backend = resolve_ops(ops)
+        if cfg["train"]["threads"] is not None:
+            torch.set_num_threads(cfg["train"]["threads"])  # restored on return
         run = _Run(cfg, out, backend, progress, max_seconds_per_stage, stop_after, dist)
         with _Signals(verbose=dist.is_main) as signals:
             results = run.run(resume, overwrite, signals)
@@ -886,6 +931,7 @@ def train(config, output_dir, *, ops="native", progress=True, max_seconds_per_st
         D.barrier(dist)
         return {**summary, "summary": str(out / SUMMARY_NAME), "train_config": cfg, "model": run.model}
     finally:
+        torch.set_num_threads(threads)
         D.teardown(dist)
 
 

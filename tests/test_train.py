@@ -185,6 +185,13 @@ def test_three_stages_end_to_end_and_exact_resume(tmp_path):
         assert np.isfinite(r["val_epe"]) and 0 <= r["val_d3"] <= 100 and r["const_epe"] > 0
         assert 0 <= r["edge_ods"] <= 1
     assert straight["stages"][3]["edge_loss_in_stage3"] is True  # synthetic pairs have edge ground truth
+    # The constant baseline: the mean training disparity, scored on the held-out pairs.
+    from edgestereo.train import build_dataset
+    train_set, val_set = build_dataset(cfg["data"]["stereo"], "data.stereo"), build_dataset(cfg["data"]["val"], "data.val")
+    c = torch.cat([train_set[i]["disparity"].flatten().double() for i in range(4)]).mean().item()
+    gt = torch.stack([val_set[i]["disparity"] for i in range(2)]).double()
+    assert straight["constant_disparity"] == pytest.approx(c, rel=1e-9)
+    assert straight["stages"][2]["const_epe"] == pytest.approx((gt - c).abs().mean().item(), rel=1e-9)
     assert straight["config"] == model_config(cfg)
     state = load_checkpoint(straight["checkpoint"], expected_config=model_config(cfg))
     assert state["stage"] == 3 and state["stage_done"] and state["iteration"] == 3
@@ -211,6 +218,16 @@ def test_three_stages_end_to_end_and_exact_resume(tmp_path):
     assert resumed["stages"][3]["val_epe"] == straight["stages"][3]["val_epe"]
     assert [(r["kind"], r["stage"], r["iteration"]) for r in csv_rows(resumed["log_csv"])] == \
         [(r["kind"], r["stage"], r["iteration"]) for r in rows]
+
+
+def test_time_cap_ends_each_stage_early(tmp_path):
+    cfg = small_config("stage1.iterations=50", "stage2.iterations=50", "stage3.iterations=50")
+    res = train(cfg, tmp_path, progress=False, max_seconds_per_stage=1e-3)
+    for k in (1, 2, 3):  # one step each, then the cap; validated and checkpointed like a full stage
+        r = res["stages"][k]
+        assert r["stopped_early"] and r["iterations"] == 1 and np.isfinite(r["val_epe"])
+    state = load_checkpoint(res["checkpoint"])
+    assert (state["stage"], state["iteration"], state["stage_done"]) == (3, 1, True)
 
 
 def test_checkpoint_refusals(tmp_path, capsys):

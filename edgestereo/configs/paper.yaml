@@ -59,6 +59,7 @@ stage1:                           # edge branch + shared stem, edge loss
   momentum: 0.9                   # [paper]
   weight_decay: 0.0002            # [ours]
   power: 0.9                      # [paper]
+  clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null                      # null = data.crop
 stage2:                           # disparity branch; stem and edge branch frozen (BatchNorm in eval mode)
@@ -68,6 +69,7 @@ stage2:                           # disparity branch; stem and edge branch froze
   momentum: 0.9                   # [paper]
   weight_decay: 0.0001            # [ours]
   power: 0.9                      # [paper]
+  clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null
 stage3:                           # everything but the shared stem, jointly
@@ -77,6 +79,7 @@ stage3:                           # everything but the shared stem, jointly
   momentum: 0.9                   # [paper]
   weight_decay: 0.0001            # [ours]
   power: 0.9                      # [paper]
+  clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null
   edge_loss_weight: 1.0           # [ours] edge loss added when the stereo data has edge ground truth
@@ -85,8 +88,11 @@ train:
   micro_batches: 1                # per process; > 1 emulates that many processes (see edgestereo.train)
   log_every: 20                   # iterations per CSV row
   checkpoint_every: 1000          # iterations between checkpoints (also at every stage end and on a signal)
+  threads: null                   # torch threads per process (null = torch's default: the cores, or OMP_NUM_THREADS)
+  zero_init_residual: false       # true: zero the last conv of each residual-pyramid step (starts as identity); false = default init
 
 val:
   batch_size: 1
+  max_pairs: null                 # evaluate the first N pairs of data.val (null = all)
   edge_thresholds: 99             # thresholds of the edge ODS/OIS
   gt_range: null                  # [lo, hi]: score only pixels with lo <= gt < hi
