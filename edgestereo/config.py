@@ -20,13 +20,15 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``loss``: the weights of :class:`edgestereo.losses.DisparityLoss` and
   :class:`edgestereo.losses.EdgeLoss`;
 - ``stage1``, ``stage2``, ``stage3``: ``iterations``, ``batch_size`` (the global batch, over
-  all processes), ``lr``, ``momentum``, ``weight_decay``, ``power`` (poly), ``clip_grad_norm``
+  all processes), ``optimizer`` (``sgd``, the paper's, or ``adamw``), ``lr``, ``momentum`` (Adam's beta1), ``weight_decay``, ``power`` (poly), ``clip_grad_norm``
   (``null`` = no clipping, the paper's SGD; else the global gradient norm is clipped), ``max_seconds``
-  (a wall-clock cap; ``null`` = none), ``crop`` (``null`` = ``data.crop``); ``stage3`` also
-  ``edge_loss_weight``;
+  (a wall-clock cap; ``null`` = none), ``crop`` (``null`` = ``data.crop``); ``stage2`` and
+  ``stage3`` also ``freeze_stem`` (``true``, the paper: the shared stem keeps its stage-1 weights);
+  ``stage3`` also ``edge_loss_weight``;
 - ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations),
   ``threads`` (torch intra-op threads per process; ``null`` = torch's default),
-  ``zero_init_residual`` (start each residual-pyramid step as the identity, see :mod:`edgestereo.train`);
+  ``zero_init_residual`` (start each residual-pyramid step as the identity), ``constant_init_coarse``
+  (start the decoder's regression conv as the constant prediction; both in :mod:`edgestereo.train`);
 - ``val``: ``batch_size``, ``max_pairs`` (the first N pairs; ``null`` = all), ``edge_thresholds``
   (for ODS/OIS), ``gt_range``.
 """
@@ -50,7 +52,7 @@ class ConfigError(ValueError):
 
 
 def _stage(iterations, batch_size, lr, weight_decay, **extra):
-    return {"iterations": iterations, "batch_size": batch_size, "lr": lr, "momentum": 0.9,
+    return {"iterations": iterations, "batch_size": batch_size, "optimizer": "sgd", "lr": lr, "momentum": 0.9,
             "weight_decay": weight_decay, "power": 0.9, "clip_grad_norm": None, "max_seconds": None,
             "crop": None, **extra}
 
@@ -86,16 +88,17 @@ DEFAULTS: dict = {
         "edge_fuse_weight": 1.0,
     },
     "stage1": _stage(40000, 8, 0.01, 0.0002),
-    "stage2": _stage(200000, 4, 0.01, 0.0001),
-    "stage3": _stage(100000, 4, 0.001, 0.0001, edge_loss_weight=1.0),
+    "stage2": _stage(200000, 4, 0.01, 0.0001, freeze_stem=True),
+    "stage3": _stage(100000, 4, 0.001, 0.0001, freeze_stem=True, edge_loss_weight=1.0),
     "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000, "threads": None,
-              "zero_init_residual": False},
+              "zero_init_residual": False, "constant_init_coarse": False},
     "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": 99, "gt_range": None},
 }
 
 # Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny")
+OPTIMIZERS = ("sgd", "adamw")
 
 
 def config_names() -> list[str]:
@@ -261,6 +264,8 @@ def validate(config: dict) -> dict:
             _positive(f"{p}.{key}", s[key], allow_zero=key != "lr", kind=(int, float))
         if s["max_seconds"] is not None:
             _positive(f"{p}.max_seconds", s["max_seconds"], kind=(int, float))
+        if s["optimizer"] not in OPTIMIZERS:
+            raise ConfigError(f"{p}.optimizer: expected one of {OPTIMIZERS}, got {s['optimizer']!r}")
         if s["clip_grad_norm"] is not None:
             _positive(f"{p}.clip_grad_norm", s["clip_grad_norm"], kind=(int, float))
         c = s["crop"]

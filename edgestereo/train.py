@@ -20,7 +20,9 @@ The stages (``stageN`` sections of the config, see :mod:`edgestereo.config`):
    loss is added with weight ``stage3.edge_loss_weight`` (our choice, 1.0), so that the edge
    branch keeps detecting edges instead of drifting to whatever lowers the smoothness term.
 
-Each stage: SGD with momentum, weight decay, optional gradient-norm clipping, and the poly rate
+``stage2/3.freeze_stem: false`` (not the paper's schedule; the tiny preset's choice) trains the stem
+in those stages too. Each stage: SGD with momentum (``stageN.optimizer: adamw`` for AdamW, see
+:func:`make_optimizer`), weight decay, optional gradient-norm clipping, and the poly rate
 ``lr = base * (1 - iter / max_iter) ^ power`` (:mod:`edgestereo.schedule`). A stage with
 ``iterations: 0`` is skipped; a model without an edge branch skips stage 1. After each stage the
 model is evaluated on ``data.val`` and the EPE is printed next to the EPE of a constant
@@ -270,20 +272,21 @@ def _augment(cfg: dict, stage: int, sample_size):
 
 # ----------------------------------------------------------------------------- stages
 
-def stage_parts(model: EdgeStereo, stage: int) -> tuple[list[nn.Module], list[nn.Module]]:
-    """(trained modules, frozen modules) of ``stage``."""
+def stage_parts(model: EdgeStereo, stage: int, freeze_stem: bool = True) -> tuple[list[nn.Module], list[nn.Module]]:
+    """(trained modules, frozen modules) of ``stage``. ``freeze_stem=False`` (stages 2 and 3, not
+    the paper's schedule) trains the shared stem with them."""
     stem, edge, disp = model.stem_modules(), model.edge_modules(), model.disparity_modules()
     if stage == 1:
         return stem + edge, disp
     if stage == 2:
-        return disp, stem + edge
-    return edge + disp, stem
+        return (disp, stem + edge) if freeze_stem else (stem + disp, edge)
+    return (edge + disp, stem) if freeze_stem else (stem + edge + disp, [])
 
 
-def set_stage_mode(model: EdgeStereo, stage: int) -> list[nn.Parameter]:
+def set_stage_mode(model: EdgeStereo, stage: int, freeze_stem: bool = True) -> list[nn.Parameter]:
     """Train mode and gradients for the stage's modules; eval mode (BatchNorm statistics fixed)
     and no gradient for the frozen ones. Returns the trained parameters."""
-    trained, frozen = stage_parts(model, stage)
+    trained, frozen = stage_parts(model, stage, freeze_stem)
     model.train()
     for m in frozen:
         m.eval()
@@ -311,6 +314,23 @@ def zero_init_residual(model: EdgeStereo) -> None:
         nn.init.zeros_(conv.bias)
 
 
+def constant_init_coarse(model: EdgeStereo, disparity: float) -> None:
+    """Starts the decoder's regression conv ``disp_{s0}`` (the initial disparity at the coarsest
+    scale 1/s0) as the constant prediction: zero weights, bias ``disparity / s0`` (``disparity``
+    in full-resolution pixels, the mean training ground truth).
+
+    Why: with the default (Kaiming) init the head outputs noise of a few pixels around 0, and the
+    quickest way for SGD to cut that error is to switch the ReLUs of ``disp_conv6`` (4 channels in
+    the tiny preset) off for good, after which the head is a constant and nothing upstream (cost
+    volume, encoder, decoder) gets a gradient again. Zero weights still receive a gradient (the
+    activations are not zero), so the head learns from the first step, starting from the best
+    constant instead of from noise."""
+    s0 = model.scales[0]
+    conv = getattr(model.decoder, f"disp_{s0}")[0]
+    nn.init.zeros_(conv.weight)
+    nn.init.constant_(conv.bias, float(disparity) / s0)
+
+
 def _train_mode_bn(model: nn.Module) -> list[nn.Module]:
     return [m for m in model.modules() if isinstance(m, nn.modules.batchnorm._BatchNorm) and m.training
             and m.track_running_stats]
@@ -327,13 +347,22 @@ class _EdgeForward(nn.Module):
         return self.model.forward_edge(image)
 
 
+def make_optimizer(params, s: dict) -> torch.optim.Optimizer:
+    """The optimizer of a stage section ``s``: ``sgd`` (the paper: momentum, L2 weight decay) or
+    ``adamw`` (Adam with ``betas = (momentum, 0.999)`` and decoupled weight decay, Loshchilov and
+    Hutter 2019); the poly schedule sets the rate of either."""
+    if s["optimizer"] == "sgd":
+        return torch.optim.SGD(params, lr=s["lr"], momentum=s["momentum"], weight_decay=s["weight_decay"])
+    return torch.optim.AdamW(params, lr=s["lr"], betas=(s["momentum"], 0.999), weight_decay=s["weight_decay"])
+
+
 class _Stepper:
     """One optimisation step over a process's share of the global batch, in micro-batches."""
 
     def __init__(self, model, stage, cfg, backend, dist: D.DistInfo, params, edge_loss_on: bool):
         self.model, self.stage, self.dist = model, stage, dist
         s = cfg[f"stage{stage}"]
-        self.optimizer = torch.optim.SGD(params, lr=s["lr"], momentum=s["momentum"], weight_decay=s["weight_decay"])
+        self.optimizer = make_optimizer(params, s)
         self.schedule = PolySchedule(self.optimizer, s["lr"], s["iterations"], s["power"])
         module = _EdgeForward(model) if stage == 1 else model
         if dist.enabled:
@@ -663,7 +692,7 @@ class _Run:
         loader = DataLoader(stage_data, batch_sampler=sampler, num_workers=workers, collate_fn=default_collate,
                             worker_init_fn=_worker_init if workers else None,
                             persistent_workers=False, prefetch_factor=2 if workers else None)
-        params = set_stage_mode(self.model, stage)
+        params = set_stage_mode(self.model, stage, s.get("freeze_stem", True))
         stepper = _Stepper(self.model, stage, cfg, self.backend, dist, params, edge_loss_on)
         if resume_state is not None:
             stepper.optimizer.load_state_dict(resume_state["optimizer"])
@@ -671,8 +700,13 @@ class _Run:
         stepper.schedule.iteration = start
         cap = min([c for c in (s["max_seconds"], self.max_seconds) if c is not None], default=None)
         stage_elapsed = self.elapsed.get(stage, 0.0)
-        what = {1: "edge branch + stem (edge loss)", 2: "disparity branch (stem, edge branch frozen)",
-                3: "edge + disparity branches (stem frozen)" + (", + edge loss" if edge_loss_on else "")}[stage]
+        stem = s.get("freeze_stem", True)
+        what = {1: "edge branch + stem (edge loss)",
+                2: "disparity branch (stem, edge branch frozen)" if stem else "disparity branch + stem (edge branch frozen)",
+                3: ("edge + disparity branches (stem frozen)" if stem else "stem + edge + disparity branches")
+                + (", + edge loss" if edge_loss_on else "")}[stage]
+        if s["optimizer"] != "sgd":
+            what += f", {s['optimizer']}"
         crop = s["crop"] or cfg["data"]["crop"]
         self.log(f"stage {stage}: {what}; {iterations} iterations, batch {s['batch_size']}"
                  f"{f' over {dist.world_size} processes' if dist.enabled else ''}, crop {crop}, "
@@ -824,6 +858,9 @@ class _Run:
                               f"(scales {scales}), got {len(cfg['loss']['weights_r'])}")
         if cfg["train"]["zero_init_residual"] and state is None:
             zero_init_residual(self.model)
+        if cfg["train"]["constant_init_coarse"] and state is None:
+            self.constant = mean_disparity(self.dataset("data.stereo"), cfg["data"]["constant_pairs"])
+            constant_init_coarse(self.model, self.constant)
         position = (0, 0, True)  # (stage, iteration, stage done) reached so far
         if state is not None:
             self.model.load_state_dict(state["model"])

@@ -174,6 +174,125 @@ def test_stage_freezes_the_right_parts(stage):
     assert changed == names
 
 
+def test_freeze_stem_false_trains_the_stem_too():
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(max_disp=8, ops="reference")
+    for stage, names in ((2, {"stem", "matching", "encoder", "decoder", "rp2", "rp1"}),
+                         (3, {"stem", "edge", "matching", "encoder", "decoder", "rp2", "rp1"})):
+        trained, frozen = stage_parts(model, stage, freeze_stem=False)
+        by_name = dict(model.named_children())
+        assert {n for n, m in by_name.items() if any(m is t for t in trained)} == names
+        params = set_stage_mode(model, stage, freeze_stem=False)
+        assert all(p.requires_grad for p in model.stem.parameters()) and model.stem.training
+        assert len(params) == sum(1 for m in trained for _ in m.parameters())
+    assert stage_parts(model, 2, freeze_stem=False)[1] == model.edge_modules()
+
+
+def _step_batch(n=2, h=24, w=48, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    return {"left": torch.rand(n, 3, h, w, generator=g), "right": torch.rand(n, 3, h, w, generator=g),
+            "disparity": torch.rand(n, 1, h, w, generator=g) * 8, "valid": torch.ones(n, 1, h, w, dtype=torch.bool)}
+
+
+def test_optimizer_choice_and_clipping():
+    assert load_config("paper")["stage2"]["optimizer"] == "sgd"  # the paper's
+    with pytest.raises(ConfigError, match="stage2.optimizer.*sgd"):
+        load_config("tiny_synthetic", ["stage2.optimizer=adam"])
+    with pytest.raises(ConfigError, match="stage1.clip_grad_norm"):
+        load_config("tiny_synthetic", ["stage1.clip_grad_norm=0"])
+    for name, cls in (("sgd", torch.optim.SGD), ("adamw", torch.optim.AdamW)):
+        cfg = small_config(f"stage2.optimizer={name}", "stage2.momentum=0.8", "stage2.clip_grad_norm=1e-3")
+        torch.manual_seed(0)
+        model = EdgeStereo.tiny(max_disp=8, ops="reference")
+        params = set_stage_mode(model, 2)
+        stepper = _Stepper(model, 2, cfg, model.backend, D.DistInfo(), params, edge_loss_on=False)
+        assert type(stepper.optimizer) is cls
+        group = stepper.optimizer.param_groups[0]
+        assert (group["betas"][0] if name == "adamw" else group["momentum"]) == 0.8
+        terms = stepper.step(_step_batch())
+        # The reported norm is the one before clipping; the gradient the optimizer used is clipped.
+        assert terms["grad_norm"] > 1e-3
+        after = torch.linalg.vector_norm(torch.stack([p.grad.norm() for p in params if p.grad is not None]))
+        assert after <= 1e-3 * (1 + 1e-5)
+
+
+def test_initialisations_start_from_the_constant_prediction():
+    from edgestereo.model.layers import upsample
+    from edgestereo.train import constant_init_coarse, zero_init_residual
+
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(max_disp=8, ops="reference").eval()
+    b = _step_batch(h=32, w=64)
+    with torch.no_grad():
+        before = model(b["left"], b["right"])["disparities"]
+    assert before[0].std() > 0.1 and (before[1] - 2 * upsample(before[0], 2)).abs().max() > 0.1  # random heads
+    zero_init_residual(model)
+    constant_init_coarse(model, 5.0)
+    with torch.no_grad():
+        out = model(b["left"], b["right"])["disparities"]
+    assert torch.equal(out[0], torch.full_like(out[0], 5.0 / 4))  # 5 px at full resolution, in 1/4 pixels
+    for coarse, fine in zip(out, out[1:]):  # each residual step starts as the (upsampling) identity
+        torch.testing.assert_close(fine, 2 * upsample(coarse, 2)[..., :fine.shape[-2], :fine.shape[-1]])
+    torch.testing.assert_close(out[-1], torch.full_like(out[-1], 5.0))
+    # Zero weights still get a gradient: the heads learn from the first step.
+    cfg = small_config()
+    model.train()
+    params = set_stage_mode(model, 2)
+    stepper = _Stepper(model, 2, cfg, model.backend, D.DistInfo(), params, edge_loss_on=False)
+    stepper.step(_step_batch())
+    for conv in (model.decoder.disp_4[0], model.rp2.disp_res_2[0], model.rp1.disp_res_1[0]):
+        assert conv.weight.abs().max() > 0
+
+
+def test_train_options_threads_max_pairs_and_init(tmp_path, monkeypatch):
+    seen = []
+    real = torch.set_num_threads
+    monkeypatch.setattr(torch, "set_num_threads", lambda n: (seen.append(n), real(n)))
+    threads = torch.get_num_threads()
+    cfg = small_config("stage1.iterations=1", "stage2.iterations=0", "stage3.iterations=0", "train.threads=1",
+                       "data.val={name: synthetic, length: 3, height: 32, width: 64, seed: 2, "
+                       "disparity_range: [1.0, 12.0], num_objects: [1, 2]}", "val.max_pairs=2",
+                       "train.constant_init_coarse=true", "train.zero_init_residual=true")
+    res = train(cfg, tmp_path / "a", progress=False)
+    assert seen == [1, threads] and torch.get_num_threads() == threads  # set for the run, then restored
+    assert res["stages"][1]["val_pairs"] == 2
+    with pytest.raises(ConfigError, match="train.threads"):
+        load_config("tiny_synthetic", ["train.threads=0"])
+    # Both initialisations on: after stage 1 (disparity branch untouched) the network predicts the
+    # constant, so its EPE is the constant's; with neither it is not.
+    r = res["stages"][1]
+    assert r["val_epe"] == pytest.approx(r["const_epe"], rel=1e-5)
+    off = train(small_config("stage1.iterations=1", "stage2.iterations=0", "stage3.iterations=0",
+                             "train.constant_init_coarse=false", "train.zero_init_residual=false"),
+                tmp_path / "b", progress=False)
+    assert off["stages"][1]["val_epe"] != pytest.approx(off["stages"][1]["const_epe"], rel=1e-3)
+
+
+def test_data_error_saves_a_checkpoint(tmp_path, capsys, monkeypatch):
+    import edgestereo.train as T
+
+    real = T.StageData.__getitem__
+    calls = {"n": 0}
+
+    def flaky(self, item):
+        if self.stage == 2:
+            calls["n"] += 1
+            if calls["n"] > 2 * 2:  # batch 2: the third batch of stage 2 fails
+                raise OSError("unreadable file scene_3.pfm")
+        return real(self, item)
+
+    monkeypatch.setattr(T.StageData, "__getitem__", flaky)
+    cfg = small_config("data.workers=0")
+    with pytest.raises(OSError, match="scene_3"):
+        train(cfg, tmp_path, progress=False)
+    assert "data error in stage 2 after iteration 2" in capsys.readouterr().err
+    state = load_checkpoint(tmp_path / CHECKPOINT_NAME)
+    assert (state["stage"], state["iteration"], state["stage_done"]) == (2, 2, False)
+    monkeypatch.setattr(T.StageData, "__getitem__", real)
+    res = train(cfg, tmp_path, resume=True, progress=False)  # fixed data: --resume finishes the run
+    assert res["stages"][3]["iterations"] == 3
+
+
 # ----------------------------------------------------------------------------- end to end, resume
 
 def test_three_stages_end_to_end_and_exact_resume(tmp_path):

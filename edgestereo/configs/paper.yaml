@@ -56,6 +56,7 @@ stage1:                           # edge branch + shared stem, edge loss
   iterations: 40000               # [ours]
   batch_size: 8                   # [ours]
   lr: 0.01                        # [ours] (our edge loss is a per-pixel mean, not RCF's sum)
+  optimizer: sgd                  # [paper] SGD with momentum (adamw: AdamW, momentum as its beta1)
   momentum: 0.9                   # [paper]
   weight_decay: 0.0002            # [ours]
   power: 0.9                      # [paper]
@@ -66,22 +67,26 @@ stage2:                           # disparity branch; stem and edge branch froze
   iterations: 200000              # [ours]
   batch_size: 4                   # [ours]
   lr: 0.01                        # [ours]
+  optimizer: sgd                  # [paper] SGD with momentum (adamw: AdamW, momentum as its beta1)
   momentum: 0.9                   # [paper]
   weight_decay: 0.0001            # [ours]
   power: 0.9                      # [paper]
   clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null
+  freeze_stem: true               # [paper] the shared stem keeps its stage-1 weights
 stage3:                           # everything but the shared stem, jointly
   iterations: 100000              # [ours]
   batch_size: 4                   # [ours]
   lr: 0.001                       # [ours]
+  optimizer: sgd                  # [paper] SGD with momentum (adamw: AdamW, momentum as its beta1)
   momentum: 0.9                   # [paper]
   weight_decay: 0.0001            # [ours]
   power: 0.9                      # [paper]
   clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null
+  freeze_stem: true               # [paper]
   edge_loss_weight: 1.0           # [ours] edge loss added when the stereo data has edge ground truth
 
 train:
@@ -90,6 +95,7 @@ train:
   checkpoint_every: 1000          # iterations between checkpoints (also at every stage end and on a signal)
   threads: null                   # torch threads per process (null = torch's default: the cores, or OMP_NUM_THREADS)
   zero_init_residual: false       # true: zero the last conv of each residual-pyramid step (starts as identity); false = default init
+  constant_init_coarse: false     # true: the decoder's disp_{s0} starts as the constant prediction (zero weights, mean bias)
 
 val:
   batch_size: 1
