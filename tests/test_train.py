@@ -43,7 +43,7 @@ def small_config(*overrides) -> dict:
     """Three short stages on 32 x 64 scenes with the real augmentation (crop, scale, colour)."""
     return load_config("tiny_synthetic", [
         f"data.stereo={_scenes(12, 1)}", f"data.edge={_scenes(12, 1)}", f"data.val={_scenes(2, 2)}",
-        "data.crop=[24,48]", "data.scale_range=[0.8,1.2]", "data.constant_pairs=4", "model.max_disp=8",
+        "data.crop=[24,48]", "stage1.crop=null", "data.scale_range=[0.8,1.2]", "data.constant_pairs=4", "model.max_disp=8",
         "stage1.iterations=3", "stage1.batch_size=2", "stage2.iterations=4", "stage2.batch_size=2",
         "stage3.iterations=3", "stage3.batch_size=2", "train.log_every=1", "train.checkpoint_every=2",
         "val.batch_size=2", "val.edge_thresholds=5", *overrides])
@@ -81,7 +81,7 @@ def test_overrides_parse_yaml_and_check_keys():
     assert cfg["stage1"]["weight_decay"] == 1e-4  # YAML 1.1 reads 1e-4 as a string; we do not
     assert cfg["stage3"]["max_seconds"] == 30
     assert cfg["data"]["val"]["length"] == 3
-    assert model_config(cfg)["max_disp"] == 24 and model_config(cfg)["width"] == 0.125
+    assert model_config(cfg)["max_disp"] == 16 and model_config(cfg)["width"] == 0.125
     for bad, words in [("stage2.lrr=0.1", "did you mean lr"), ("stage2.lr=fast", "expected a number"),
                        ("data.crop=[64]", "list of 2"), ("nope.x=1", "unknown key 'nope'"),
                        ("stage2.lr", "KEY=VALUE"), ("stage2.iterations=-1", ">= 0"),
@@ -421,7 +421,7 @@ def test_sigterm_saves_and_resume_continues(tmp_path):
 def test_sigint_subprocess_exits_cleanly(tmp_path):
     out = tmp_path / "run"
     sets = ["data.stereo=" + _scenes(12, 1), "data.edge=" + _scenes(12, 1), "data.val=" + _scenes(2, 2),
-            "data.crop=[24,48]", "model.max_disp=8", "data.constant_pairs=4", "stage1.iterations=100000",
+            "data.crop=[24,48]", "stage1.crop=null", "model.max_disp=8", "data.constant_pairs=4", "stage1.iterations=100000",
             "stage1.batch_size=2", "train.log_every=1", "val.edge_thresholds=5"]
     cmd = [sys.executable, "-m", "edgestereo.train", "--config", "tiny_synthetic", "-o", str(out), "--no-progress"]
     for s in sets:

@@ -1,55 +1,67 @@
 # The tiny model on synthetic scenes: all three stages in a few minutes on a 2-core CPU.
 # Everything here is OUR choice, tuned for that budget (not the paper's); keys not listed
-# are the paper defaults of configs/paper.yaml.
+# are the paper defaults of configs/paper.yaml. The non-paper training choices are marked
+# [ours] with the reason; the measurements behind them are in docs/training_tiny.md.
 #
 #   edgestereo train --config tiny_synthetic -o runs/tiny
 
 model:
   preset: tiny                    # width 1/8, one bottleneck per ResNet stage, RP_4
-  max_disp: 24                    # at 1/2 resolution: 48 px at full resolution, above the scenes' 32
+  max_disp: 16                    # at 1/2 resolution: 32 px at full resolution, above the scenes' 16
 
 data:
   stereo:                         # seeded scenes, generated on the fly (edgestereo.data.SyntheticStereo)
     name: synthetic
-    length: 4000
-    height: 96
-    width: 192
+    length: 16000
+    height: 64
+    width: 128
     seed: 1
-    disparity_range: [2.0, 32.0]
+    disparity_range: [1.0, 16.0]
   edge:                           # stage 1: the same scenes' left images and object edges
     name: synthetic
-    length: 4000
-    height: 96
-    width: 192
+    length: 16000
+    height: 64
+    width: 128
     seed: 1
-    disparity_range: [2.0, 32.0]
+    disparity_range: [1.0, 16.0]
   val:                            # held out: another seed
     name: synthetic
     length: 16
-    height: 96
-    width: 192
+    height: 64
+    width: 128
     seed: 2
-    disparity_range: [2.0, 32.0]
-  crop: [64, 128]
+    disparity_range: [1.0, 16.0]
+  crop: [32, 128]
   scale_range: null               # no rescaling (it would also rescale disparities past max_disp)
   workers: 0                      # scene generation is cheap; worker processes cost more on 2 cores
 
 stage1:
-  iterations: 150
+  iterations: 100
   batch_size: 8
   lr: 0.01
+  crop: [48, 96]
 stage2:
-  iterations: 600
-  batch_size: 4
-  lr: 0.01
+  iterations: 1400
+  batch_size: 8
+  optimizer: adamw                # [ours] SGD (the paper) lets the 4-channel disp_conv6 of the tiny head die (all
+                                  # ReLUs off within ~40 steps at lr 0.1, slower at 0.01), leaving the coarse
+                                  # prediction a constant and the cost volume without gradient; AdamW keeps it alive
+  lr: 0.003                       # [ours] AdamW's rate (0.001 reached 48 % of the constant's EPE, 0.003 38 %)
+  freeze_stem: false              # [ours] the paper freezes the (ImageNet-pretrained) stem; ours has 100 edge
+                                  # steps from random init and correlates badly (winner-take-all on its features
+                                  # is worse than a constant): training it here took stage 2 from 38 % to 31 %
 stage3:
-  iterations: 200
-  batch_size: 4
-  lr: 0.003
+  iterations: 300
+  batch_size: 8
+  optimizer: adamw                # [ours] as stage 2
+  lr: 0.001                       # [ours]
+  freeze_stem: false              # [ours] as stage 2
 
 train:
-  log_every: 10
-  checkpoint_every: 200
+  log_every: 50
+  checkpoint_every: 500
+  zero_init_residual: true        # [ours] each residual step starts as the identity (see edgestereo.train)
+  constant_init_coarse: true      # [ours] the coarse head starts as the constant prediction (see edgestereo.train)
 
 val:
   batch_size: 16
