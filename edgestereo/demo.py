@@ -21,7 +21,7 @@ import torch
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", default="demo_output", help="output folder (default: %(default)s)")
-    p.add_argument("--minutes", type=float, default=3.0,
+    p.add_argument("--minutes", type=float, default=4.0,
                    help="training time budget over the three stages (default: %(default)s)")
     p.add_argument("--test-pairs", type=int, default=6, help="held-out synthetic pairs (default: %(default)s)")
     p.add_argument("--config", default="tiny_synthetic", help="training config name or YAML file")
@@ -29,6 +29,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="override a config entry (repeatable), e.g. --set stage2.iterations=100")
     p.add_argument("--ops", choices=("native", "reference"), default="native")
     p.add_argument("--no-bench", action="store_true", help="skip the op timing summary")
+
+
+def stage_caps(config: dict, minutes: float) -> dict:
+    """Splits the time budget over the stages in proportion to their planned work (iterations x
+    batch): {stage: seconds}. Stage 2 is most of the work; an even split (a third each) capped it
+    at a third of the budget while stage 1 used a fraction of its own."""
+    work = {k: config[f"stage{k}"]["iterations"] * config[f"stage{k}"]["batch_size"] for k in (1, 2, 3)}
+    total = sum(work.values())
+    return {k: minutes * 60.0 * w / total if total else minutes * 20.0 for k, w in work.items()}
 
 
 def _time_ms(fn, reps: int = 5) -> float:
@@ -116,12 +125,14 @@ def run(args) -> int:
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     config = load_config(args.config, args.overrides)
-    budget = args.minutes * 60.0 / 3
+    for k, cap in stage_caps(config, args.minutes).items():  # a stage's own cap, if smaller, stays
+        own = config[f"stage{k}"]["max_seconds"]
+        config[f"stage{k}"]["max_seconds"] = cap if own is None else min(own, cap)
     print(f"edgestereo demo: training the tiny preset on synthetic scenes for at most {args.minutes:g} min "
           f"({args.ops} ops, {torch.get_num_threads()} threads) -> {out}/")
     t0 = time.perf_counter()
     # The demo owns its output folder: a second run replaces the first one's checkpoint.
-    result = train(config, out / "train", ops=args.ops, max_seconds_per_stage=budget, overwrite=True)
+    result = train(config, out / "train", ops=args.ops, overwrite=True)
     train_seconds = time.perf_counter() - t0
 
     model, state = load_model(result["checkpoint"], args.ops)
