@@ -34,10 +34,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def stage_caps(config: dict, minutes: float) -> dict:
     """Splits the time budget over the stages in proportion to their planned work (iterations x
     batch): {stage: seconds}. Stage 2 is most of the work; an even split (a third each) capped it
-    at a third of the budget while stage 1 used a fraction of its own."""
+    at a third of the budget while stage 1 used a fraction of its own. Stages with no
+    iterations get no entry."""
     work = {k: config[f"stage{k}"]["iterations"] * config[f"stage{k}"]["batch_size"] for k in (1, 2, 3)}
     total = sum(work.values())
-    return {k: minutes * 60.0 * w / total if total else minutes * 20.0 for k, w in work.items()}
+    return {k: minutes * 60.0 * w / total for k, w in work.items() if w > 0}  # skipped stages: no cap
 
 
 def _time_ms(fn, reps: int = 5) -> float:

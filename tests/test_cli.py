@@ -161,3 +161,17 @@ def test_console_script_runs():
     assert result.returncode == 0
     for name in COMMANDS:
         assert name in result.stdout
+
+
+def test_demo_splits_its_budget_by_planned_work(tmp_path):
+    from edgestereo.config import load_config
+    from edgestereo.demo import stage_caps
+
+    cfg = load_config("tiny_synthetic", ["stage1.iterations=10", "stage1.batch_size=8", "stage2.iterations=30",
+                                         "stage2.batch_size=4", "stage3.iterations=0"])
+    caps = stage_caps(cfg, 2.0)  # work 80 : 120 : 0 of 120 s
+    assert caps.keys() == {1, 2} and caps == pytest.approx({1: 48.0, 2: 72.0})
+    out = tmp_path / "demo"
+    assert main(["demo", "-o", str(out), *SHORT, "--set", "stage3.iterations=0"]) == 0  # a skipped stage is fine
+    info = json.loads((out / "report.json").read_text())
+    assert np.isfinite(info["stage_epe"]["2"]) and np.isfinite(info["network"]["epe"])
