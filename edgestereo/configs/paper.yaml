@@ -56,37 +56,49 @@ stage1:                           # edge branch + shared stem, edge loss
   iterations: 40000               # [ours]
   batch_size: 8                   # [ours]
   lr: 0.01                        # [ours] (our edge loss is a per-pixel mean, not RCF's sum)
+  optimizer: sgd                  # [paper] SGD with momentum (adamw: AdamW, momentum as its beta1)
   momentum: 0.9                   # [paper]
   weight_decay: 0.0002            # [ours]
   power: 0.9                      # [paper]
+  clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null                      # null = data.crop
 stage2:                           # disparity branch; stem and edge branch frozen (BatchNorm in eval mode)
   iterations: 200000              # [ours]
   batch_size: 4                   # [ours]
   lr: 0.01                        # [ours]
+  optimizer: sgd                  # [paper] SGD with momentum (adamw: AdamW, momentum as its beta1)
   momentum: 0.9                   # [paper]
   weight_decay: 0.0001            # [ours]
   power: 0.9                      # [paper]
+  clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null
+  freeze_stem: true               # [paper] the shared stem keeps its stage-1 weights
 stage3:                           # everything but the shared stem, jointly
   iterations: 100000              # [ours]
   batch_size: 4                   # [ours]
   lr: 0.001                       # [ours]
+  optimizer: sgd                  # [paper] SGD with momentum (adamw: AdamW, momentum as its beta1)
   momentum: 0.9                   # [paper]
   weight_decay: 0.0001            # [ours]
   power: 0.9                      # [paper]
+  clip_grad_norm: null            # null = plain SGD (the paper); a number clips the global gradient norm
   max_seconds: null
   crop: null
+  freeze_stem: true               # [paper]
   edge_loss_weight: 1.0           # [ours] edge loss added when the stereo data has edge ground truth
 
 train:
   micro_batches: 1                # per process; > 1 emulates that many processes (see edgestereo.train)
   log_every: 20                   # iterations per CSV row
   checkpoint_every: 1000          # iterations between checkpoints (also at every stage end and on a signal)
+  threads: null                   # torch threads per process (null = torch's default: the cores, or OMP_NUM_THREADS)
+  zero_init_residual: false       # true: zero the last conv of each residual-pyramid step (starts as identity); false = default init
+  constant_init_coarse: false     # true: the decoder's disp_{s0} starts as the constant prediction (zero weights, mean bias)
 
 val:
   batch_size: 1
+  max_pairs: null                 # evaluate the first N pairs of data.val (null = all)
   edge_thresholds: 99             # thresholds of the edge ODS/OIS
   gt_range: null                  # [lo, hi]: score only pixels with lo <= gt < hi
