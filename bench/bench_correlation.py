@@ -30,7 +30,10 @@ def inputs(request):
     g = torch.Generator().manual_seed(0)
     left = torch.randn(1, c, h, w, generator=g, requires_grad=True)
     right = torch.randn(1, c, h, w, generator=g, requires_grad=True)
-    return request.param, left, right, max_disp, min_disp
+    # The incoming gradient exists before the backward (made once, as in bench_warp.py):
+    # creating a fresh 50 MB tensor inside the timed call would time torch's allocation.
+    grad = torch.randn(1, max_disp - min_disp + 1, h, w, generator=g)
+    return request.param, left, right, max_disp, min_disp, grad
 
 
 def _run(benchmark, impl, fn):
@@ -44,7 +47,7 @@ def _run(benchmark, impl, fn):
 
 @pytest.mark.parametrize("impl", list(IMPLS))
 def test_forward(benchmark, inputs, impl):
-    size, left, right, max_disp, min_disp = inputs
+    size, left, right, max_disp, min_disp, _ = inputs
     benchmark.group = f"correlation1d fwd {size}"
     fn = IMPLS[impl]
 
@@ -57,12 +60,12 @@ def test_forward(benchmark, inputs, impl):
 
 @pytest.mark.parametrize("impl", list(IMPLS))
 def test_forward_backward(benchmark, inputs, impl):
-    size, left, right, max_disp, min_disp = inputs
+    size, left, right, max_disp, min_disp, grad = inputs
     benchmark.group = f"correlation1d fwd+bwd {size}"
     fn = IMPLS[impl]
 
     def call():
         out = fn(left, right, max_disp, min_disp)
-        torch.autograd.grad(out, (left, right), torch.ones_like(out))
+        torch.autograd.grad(out, (left, right), grad)
 
     _run(benchmark, impl, call)

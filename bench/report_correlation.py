@@ -48,6 +48,9 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
         left = torch.randn(1, c, h, w, requires_grad=True)
         right = torch.randn(1, c, h, w, requires_grad=True)
         d = max_disp - min_disp + 1
+        # The incoming gradient exists before the backward (made once, as in the warp
+        # section): a fresh 50 MB tensor per call would time torch's allocation (page faults).
+        grad = torch.randn(1, d, h, w)
         size = f"{label}: C={c} H={h} W={w} d={min_disp}..{max_disp}"
         flop = 2 * c * h * w * d
         pixel_bytes = 4 * h * w
@@ -63,7 +66,7 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
         def fwd_bwd(fn):
             def call():
                 out = fn(left, right, max_disp, min_disp)
-                torch.autograd.grad(out, (left, right), torch.ones_like(out))
+                torch.autograd.grad(out, (left, right), grad)
             return call
 
         impls = [
