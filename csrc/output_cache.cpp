@@ -3,6 +3,7 @@
 #include <ATen/ops/empty.h>
 #include <ATen/ops/from_blob.h>
 #include <c10/util/Exception.h>
+#include <c10/util/accumulate.h>
 
 #include <cstdlib>
 #include <list>
@@ -66,21 +67,18 @@ class Cache {
   }
 
   void give(void* p, size_t bytes) {
-    std::list<std::pair<size_t, void*>> evicted;
+    List evicted;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (int64_t(bytes) > limit_) {
-        std::free(p);
-        return;
-      }
-      free_.emplace_back(bytes, p);
-      cached_ += bytes;
-      while (int64_t(cached_) > limit_) {  // oldest first
-        cached_ -= free_.front().first;
-        evicted.splice(evicted.end(), free_, free_.begin());
+        evicted.emplace_back(bytes, p);
+      } else {
+        free_.emplace_back(bytes, p);
+        cached_ += bytes;
+        evict_locked(limit_, evicted);
       }
     }
-    for (auto& e : evicted) std::free(e.second);
+    release(evicted);
   }
 
   OutputCacheStats stats() {
@@ -89,36 +87,43 @@ class Cache {
   }
 
   int64_t set_limit(int64_t bytes) {
+    List evicted;
     int64_t previous;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       previous = limit_;
       limit_ = bytes;
+      evict_locked(limit_, evicted);
     }
-    trim();
+    release(evicted);
     return previous;
   }
 
   void clear() {
-    const int64_t limit = set_limit(0);
-    set_limit(limit);
+    List evicted;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      evict_locked(0, evicted);
+    }
+    release(evicted);
   }
 
  private:
-  void trim() {
-    std::list<std::pair<size_t, void*>> evicted;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      while (int64_t(cached_) > limit_) {
-        cached_ -= free_.front().first;
-        evicted.splice(evicted.end(), free_, free_.begin());
-      }
+  using List = std::list<std::pair<size_t, void*>>;  // (bytes, buffer), oldest first
+
+  // With the lock held: moves the oldest buffers to `out` until at most `keep` bytes stay.
+  void evict_locked(int64_t keep, List& out) {
+    while (int64_t(cached_) > keep) {
+      cached_ -= free_.front().first;
+      out.splice(out.end(), free_, free_.begin());
     }
-    for (auto& e : evicted) std::free(e.second);
+  }
+  static void release(List& buffers) {  // outside the lock
+    for (auto& e : buffers) std::free(e.second);
   }
 
   std::mutex mutex_;
-  std::list<std::pair<size_t, void*>> free_;  // oldest first
+  List free_;
   size_t cached_ = 0;
   int64_t limit_;
   int64_t hits_ = 0, misses_ = 0;
@@ -133,9 +138,7 @@ Cache& cache() {
 }  // namespace
 
 at::Tensor empty_output(at::IntArrayRef sizes, const at::TensorOptions& options) {
-  int64_t numel = 1;
-  for (int64_t s : sizes) numel *= s;
-  const size_t nbytes = size_t(numel) * options.dtype().itemsize();
+  const size_t nbytes = size_t(c10::multiply_integers(sizes)) * options.dtype().itemsize();
   if (nbytes < kMinBytes || !options.device().is_cpu()) return at::empty(sizes, options);
   const size_t bytes = (nbytes + kPage - 1) / kPage * kPage;
   void* p = cache().take(bytes);

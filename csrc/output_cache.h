@@ -6,7 +6,7 @@
 // transparent-huge-page hint (512x fewer faults where the system allows it).
 //
 // The cache keeps at most a limit of freed bytes (EDGESTEREO_OPS_CACHE_MB, default
-// 1024; 0 turns it off), evicting the oldest buffers first; the Python side exposes
+// 1024, 0 in sanitizer builds; 0 turns it off), evicting the oldest buffers first; the Python side exposes
 // the statistics, the limit and empty_output_cache(), like torch.cuda's caching
 // allocator. Buffers are reused only for the exact same (page-rounded) size.
 #pragma once

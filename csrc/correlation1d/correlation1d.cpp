@@ -7,7 +7,6 @@
 #include <ATen/ops/zeros.h>
 #include <torch/library.h>
 
-#include <atomic>
 #include <cstdint>
 #include <tuple>
 
@@ -15,6 +14,7 @@
 #include "correlation1d/kernel.h"
 #include "isa.h"
 #include "output_cache.h"
+#include "parallel.h"
 
 namespace edgestereo {
 namespace correlation1d {
@@ -37,25 +37,12 @@ Shape check_args(const at::Tensor& left, const at::Tensor& right, int64_t max_di
                groups,       min_disp, stride,     (max_disp - min_disp) / stride + 1};
 }
 
-// Work items (image rows) are handed out in chunks from a shared counter rather
-// than split evenly up front, so that a thread slowed down by a busy core does
-// not hold the other up; every item is computed the same way whichever thread
-// takes it, so the results do not depend on the schedule. Chunks of a few rows:
+// Work items are image rows, in chunks of a few (at least ~8 chunks per thread):
 // the kernels prefetch the next row of their chunk while computing one.
 template <class Fn>
 void run_items(int64_t items, Fn kernel) {
-  const int64_t threads = at::get_num_threads();
-  int64_t chunk = items / (8 * threads);
-  chunk = chunk > 8 ? 8 : chunk < 1 ? 1 : chunk;
-  const int64_t chunks = (items + chunk - 1) / chunk;
-  std::atomic<int64_t> next{0};
-  at::parallel_for(0, chunks < threads ? chunks : threads, 1, [&](int64_t, int64_t) {
-    for (;;) {
-      const int64_t begin = next.fetch_add(chunk);
-      if (begin >= items) break;
-      kernel(begin, begin + chunk < items ? begin + chunk : items);
-    }
-  });
+  const int64_t chunk = items / (8 * at::get_num_threads());
+  parallel_chunks(items, chunk > 8 ? 8 : chunk, [&] { return kernel; });
 }
 
 const Kernels& kernels() {

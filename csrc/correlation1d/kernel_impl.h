@@ -5,7 +5,7 @@
 // One work item is one image row (b, y) of one channel group, so items write
 // disjoint outputs with a fixed summation order: results are bitwise the same for
 // any thread count. Each item works on plain copies of its rows (L2-resident;
-// the next item's rows are prefetched while this one computes). Stride S > 1
+// the forward prefetches the next item's rows while this one computes). Stride S > 1
 // splits a row into S residue classes x = r + S x'; in class coordinates the
 // displacements are k = 0..D-1 with stride 1 (x' pairs with right column
 // j' = x' - k, at position r - min + S j'). Only the displacements with some
@@ -475,8 +475,8 @@ using LanesTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
 // A transposed result ot[q][c] (q < nq, c < cg) waiting to be written, times
 // scale, to the channel rows first_row + c * plane at positions pos0 + S q. It is
 // written in slices between the tiles of the next phase: a burst of streamed
-// stores would stall on the write bandwidth, spread out they drain while the FMAs
-// run (the whole backward 20% faster at the main size).
+// stores stalls on the write bandwidth, spread out they drain while the FMAs run
+// (measured: the residual-size backward 11 % faster, the main size unchanged).
 template <class T>
 struct PendingStore {
   const T* ot = nullptr;

@@ -6,20 +6,15 @@
 #include <ATen/ops/empty.h>
 #include <torch/library.h>
 
-#include <atomic>
 #include <cstdint>
-#include <cstdlib>
 #include <string>
 #include <tuple>
-
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
 
 #include "common.h"
 #include "disparity_warp/kernel.h"
 #include "isa.h"
 #include "output_cache.h"
+#include "parallel.h"
 
 namespace edgestereo {
 namespace disparity_warp {
@@ -44,30 +39,19 @@ Shape check_args(const at::Tensor& features, const at::Tensor& disparity,
 
 const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
 
-// Rows are the work items. Threads take chunks of rows from a shared counter instead of
-// a fixed split, so a thread slowed down (a busy core) does not hold the others up;
-// every row is computed the same way whichever thread takes it, so results do not
-// depend on the schedule. A chunk carries ~64k elements of work, and there are at
-// least ~8 chunks per thread.
+// Rows are the work items (csrc/parallel.h); a chunk carries ~64k elements of work,
+// and there are at least ~8 chunks per thread. Each worker has its own scratch.
 template <class T, class Fn>
 void run_rows(const Shape& s, bool backward, Fn kernel, const Pointers<T>& p) {
-  const Kernels& k = kernels();
-  const int64_t bytes = k.scratch_bytes(s, sizeof(T), backward);
-  const int64_t rows = s.B * s.H, threads = at::get_num_threads();
-  const int64_t per_row = (s.C + 1) * s.W;
-  int64_t chunk = (int64_t(1) << 16) / (per_row > 0 ? per_row : 1);
-  const int64_t spread = rows / (8 * threads);
-  chunk = chunk > spread ? spread : chunk;
-  chunk = chunk < 1 ? 1 : chunk;
-  std::atomic<int64_t> next{0};
-  const int64_t workers = (rows + chunk - 1) / chunk < threads ? (rows + chunk - 1) / chunk : threads;
-  at::parallel_for(0, workers, 1, [&](int64_t, int64_t) {
+  const int64_t bytes = kernels().scratch_bytes(s, sizeof(T), backward);
+  const int64_t rows = s.B * s.H, per_row = (s.C + 1) * s.W;
+  const int64_t by_work = (int64_t(1) << 16) / (per_row > 0 ? per_row : 1);
+  const int64_t spread = rows / (8 * at::get_num_threads());
+  parallel_chunks(rows, by_work < spread ? by_work : spread, [&] {
     at::Tensor scratch = at::empty({bytes}, at::TensorOptions().dtype(at::kByte));
-    for (;;) {
-      const int64_t begin = next.fetch_add(chunk);
-      if (begin >= rows) break;
-      kernel(s, p, scratch.data_ptr(), begin, begin + chunk < rows ? begin + chunk : rows);
-    }
+    return [&s, &p, kernel, scratch](int64_t begin, int64_t end) {
+      kernel(s, p, scratch.data_ptr(), begin, end);
+    };
   });
 }
 

@@ -67,9 +67,6 @@ struct Vec<float> {
   }
   static R keep(R v, int lo, int hi) { return _mm256_and_ps(v, _mm256_castsi256_ps(lane_mask8(lo, hi))); }
   static R bcast(const float* p) { return _mm256_broadcast_ss(p); }
-  static R fmadd_range(R a, R b, R c, int lo, int hi) {
-    return _mm256_blendv_ps(c, _mm256_fmadd_ps(a, b, c), _mm256_castsi256_ps(lane_mask8(lo, hi)));
-  }
   using I = __m256i;
   static I index(int64_t stride) {
     return _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
@@ -125,9 +122,6 @@ struct Vec<double> {
   }
   static R keep(R v, int lo, int hi) { return _mm256_and_pd(v, _mm256_castsi256_pd(lane_mask4(lo, hi))); }
   static R bcast(const double* p) { return _mm256_broadcast_sd(p); }
-  static R fmadd_range(R a, R b, R c, int lo, int hi) {
-    return _mm256_blendv_pd(c, _mm256_fmadd_pd(a, b, c), _mm256_castsi256_pd(lane_mask4(lo, hi)));
-  }
   using I = __m128i;
   static I index(int64_t stride) {
     return _mm_mullo_epi32(_mm_setr_epi32(0, 1, 2, 3), _mm_set1_epi32(static_cast<int>(stride)));

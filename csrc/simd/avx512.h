@@ -58,10 +58,6 @@ struct Vec<float> {
   }
   static R keep(R v, int lo, int hi) { return _mm512_maskz_mov_ps(lane_mask16(lo, hi), v); }
   static R bcast(const float* p) { return _mm512_set1_ps(*p); }
-  // a * b + c in lanes [lo, hi), c elsewhere (no 0 * inf from lanes that must not count).
-  static R fmadd_range(R a, R b, R c, int lo, int hi) {
-    return _mm512_mask3_fmadd_ps(a, b, c, lane_mask16(lo, hi));
-  }
   // Gathers: lane l reads base[l * stride] (int32 offsets), lanes outside [lo, hi) are 0.
   using I = __m512i;
   static I index(int64_t stride) {
@@ -125,9 +121,6 @@ struct Vec<double> {
     return _mm512_maskz_mov_pd(static_cast<__mmask8>(lane_mask16(lo, hi)), v);
   }
   static R bcast(const double* p) { return _mm512_set1_pd(*p); }
-  static R fmadd_range(R a, R b, R c, int lo, int hi) {
-    return _mm512_mask3_fmadd_pd(a, b, c, static_cast<__mmask8>(lane_mask16(lo, hi)));
-  }
   using I = __m256i;
   static I index(int64_t stride) {
     return _mm256_mullo_epi32(_mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),

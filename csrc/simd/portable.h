@@ -54,11 +54,6 @@ struct Vec {
     return v;
   }
   static R bcast(const T* p) { return set1(*p); }
-  static R fmadd_range(R a, R b, R c, int lo, int hi) {
-    const R f = a * b + c;
-    for (int l = lo; l < hi; ++l) c[l] = f[l];
-    return c;
-  }
   struct I {
     int64_t stride;
   };
