@@ -4,8 +4,8 @@
 //
 // One work item is one image row (b, y) of one channel group, so items write
 // disjoint outputs with a fixed summation order: results are bitwise the same for
-// any thread count. Each item works on plain copies of its rows (L2-resident;
-// the forward prefetches the next item's rows while this one computes). Stride S > 1
+// any thread count. Each item works on plain copies of its rows (L2-resident,
+// copied with a software prefetch a few channels ahead). Stride S > 1
 // splits a row into S residue classes x = r + S x'; in class coordinates the
 // displacements are k = 0..D-1 with stride 1 (x' pairs with right column
 // j' = x' - k, at position r - min + S j'). Only the displacements with some
@@ -176,51 +176,19 @@ P* plane_row(P* base, const Shape& s, int64_t cx, int64_t b, int64_t c, int64_t 
   return base + ((b * cx + c) * s.H + y) * s.W;
 }
 
-// Prefetch of the rows the next item will copy, handed out in runs (one line of
-// consecutive planes each) that the tiles issue one at a time every few
-// iterations: the memory traffic of the next row then overlaps the arithmetic of
-// this one, without the bursts that would hold every fill buffer at once.
-struct PrefetchRun {
-  const char* at = nullptr;
-  int64_t stride = 0, count = 0;  // bytes between prefetches, how many
-};
-
+// Prefetches the lines of a row of n elements into L1. The row copies issue it
+// a few channels ahead: one core has only ~16 outstanding misses, and without
+// it each 1920-byte row waits out its own latency (copy rate 10 -> 15+ GB/s).
+// (Prefetching the next item's rows during the tiles instead slowed the tiles
+// as much as it saved: the misses hold the fill buffers the tiles need.)
 template <class T>
-struct RowPrefetch {
-  struct Planes {
-    const T* base = nullptr;
-    int64_t cx = 0, c0 = 0, n = 0;
-  };
-  Planes set[3];
-  int nset = 0, cur = 0;
-  int64_t b = 0, y = 0, lines = 0, plane = 0, line = 0, left = 0;
-  void reset(const Shape& s, int64_t b_, int64_t y_) {
-    nset = 0, cur = 0, b = b_, y = y_, plane = 0, line = 0, left = 0;
-    lines = (s.W * int64_t(sizeof(T)) + 63) / 64 + 1;  // covers the row at any alignment
-  }
-  void add(const T* base, int64_t cx, int64_t c0, int64_t n) {
-    set[nset++] = Planes{base, cx, c0, n};
-    left += n * lines;
-  }
-  int64_t total() const { return left; }
-  // Up to n prefetches: line `line` of planes plane, plane + 1, ... of one tensor.
-  PrefetchRun take(const Shape& s, int64_t n) {
-    PrefetchRun run;
-    if (cur >= nset || n <= 0) return run;
-    const Planes& q = set[cur];
-    const uintptr_t row = reinterpret_cast<uintptr_t>(plane_row(q.base, s, q.cx, b, q.c0 + plane, y));
-    run.at = reinterpret_cast<const char*>((row & ~uintptr_t(63)) + uintptr_t(line) * 64);
-    run.stride = s.H * s.W * int64_t(sizeof(T));
-    run.count = min64(n, q.n - plane);
-    left -= run.count;
-    plane += run.count;
-    if (plane == q.n) {
-      plane = 0;
-      if (++line == lines) line = 0, ++cur;
-    }
-    return run;
-  }
-};
+inline void prefetch_row(const T* row, int64_t n) {
+  const char* p = reinterpret_cast<const char*>(row);
+  const char* e = reinterpret_cast<const char*>(row + n);
+  for (p = reinterpret_cast<const char*>(reinterpret_cast<uintptr_t>(p) & ~uintptr_t(63)); p < e; p += 64)
+    __builtin_prefetch(p, 0, 3);
+}
+constexpr int64_t kStagePrefetch = 2;  // channels ahead (2-12 measured, 2 best)
 
 int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 
@@ -257,21 +225,14 @@ void zero_rows(T* base, const Shape& s, int64_t cx, int64_t b, int64_t c0, int64
 //   broadcast (diagonals):     acc_{t0+i}[l] = sum_c ls[c][l] * rs[c][-i]
 //   DIRECT (narrow band, rows): acc_{k0+i}[l] = sum_c ls[c][l] * rs[c][l - i]
 template <class T, int TT, bool DIRECT>
-void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb,
-              PrefetchRun pf) {
+void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb) {
   using V = simd_isa::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
   R acc[TT];
 #pragma GCC unroll 32
   for (int i = 0; i < TT; ++i) acc[i] = V::zero();
-  const int64_t every = pf.count > 0 ? max64(1, cg / pf.count) : cg + 1;
-  int64_t next = 0;
   for (int64_t c = 0; c < cg; ++c) {
-    if (c == next && pf.count > 0) {
-      __builtin_prefetch(pf.at, 0, 2);
-      pf.at += pf.stride, --pf.count, next += every;
-    }
     // The rows of the channel 4 ahead: the per-load stride prefetchers do not
     // follow 29 loads that each jump a row per iteration (76% -> 88% of peak).
     __builtin_prefetch(ls + 4 * lp);
@@ -293,7 +254,7 @@ void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* s
 }
 
 template <class T>
-using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*, PrefetchRun);
+using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
 
 template <class T, int TT>
 FwdTileFn<T> fwd_tile_for(bool direct) {
@@ -354,24 +315,18 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   T* const SB = buf + o_sb;
   const typename V::I out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
   const typename V::R scale = V::set1(T(1) / T(cg));
-  RowPrefetch<T> pf;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
-    pf.reset(s, 0, 0);
-    if (item + 1 < end && S == 1) {
-      const int64_t y1 = (item + 1) % s.H, b1 = ((item + 1) / s.H) % s.B;
-      const int64_t g1 = (item + 1) / (s.H * s.B);
-      pf.reset(s, b1, y1);
-      pf.add(p.left, s.C, g1 * cg, cg);
-      pf.add(p.right, s.C, g1 * cg, cg);
-    }
-    const int64_t pf_step = ceil_div(pf.total(), ceil_div(W, N) * ntiles);
     zero_rows(p.out, s, s.G * DA, b, g * DA, g * DA + kp, y);
     zero_rows(p.out, s, s.G * DA, b, g * DA + kp + D, (g + 1) * DA, y);
     for (int64_t r = 0; r < S && r < W; ++r) {
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
       const int64_t jb = r - live.min_disp;  // right position of class column j' = 0
       for (int64_t c = 0; c < cg; ++c) {
+        if (r == 0 && c + kStagePrefetch < cg) {
+          prefetch_row(plane_row(p.left, s, s.C, b, g * cg + c + kStagePrefetch, y), W);
+          prefetch_row(plane_row(p.right, s, s.C, b, g * cg + c + kStagePrefetch, y), W);
+        }
         stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xp, LS + c * lp);
         stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
                   Xp + N - 1 - jlo, RS + c * rp);
@@ -379,13 +334,15 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       // out[k][x] of the x vector at x0 from its diagonals in sb; 0 where x - d_k is
       // off the row. Called in slices during the next x vector's tiles, so the
       // streamed stores drain while the FMAs run.
+      // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k), on the row
+      // for l in [a0 + k - x0, e0 + k - x0) (hoisted: two divisions per vector cost
+      // as much as the gather).
+      const int64_t a0 = ceil_div_s(-jb, S), e0 = ceil_div_s(W - jb, S);
       auto emit = [&](int64_t x0, const T* sb, int64_t k_begin, int64_t k_end) {
         const int nx = static_cast<int>(min64(N, Xn - x0));
         for (int64_t k = k_begin; k < k_end; ++k) {
-          // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k).
-          const int64_t j0 = jb + S * (x0 - k);
-          const int a = static_cast<int>(clamp64(ceil_div_s(-j0, S), 0, nx));
-          const int e = static_cast<int>(clamp64(ceil_div_s(W - j0, S), a, nx));
+          const int a = static_cast<int>(clamp64(a0 + k - x0, 0, nx));
+          const int e = static_cast<int>(clamp64(e0 + k - x0, a, nx));
           typename V::R v = V::zero();
           // (Tiles skipped below hold only lanes outside [a, e).)
           if (a < e && direct) v = V::keep(V::mul(V::load(sb + k * N), scale), a, e);
@@ -402,12 +359,8 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
           // Skip a tile whose right columns j' = x0 - t0 - i (+ lane) all lie off the row.
           const int64_t jfirst = jb + S * (x0 - t0 - TT + 1);
           const int64_t jlast = jb + S * (x0 - t0 + (direct ? N - 1 : 0));
-          PrefetchRun run = pf.take(s, pf_step);
-          if (jlast < 0 || jfirst >= W) {
-            for (; run.count > 0; --run.count, run.at += run.stride) __builtin_prefetch(run.at, 0, 2);
-            continue;
-          }
-          tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N, run);
+          if (jlast < 0 || jfirst >= W) continue;
+          tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N);
         }
       }
       emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D);
