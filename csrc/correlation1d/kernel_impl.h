@@ -177,10 +177,11 @@ P* plane_row(P* base, const Shape& s, int64_t cx, int64_t b, int64_t c, int64_t 
 }
 
 // Prefetches the lines of a row of n elements into L1. The row copies issue it
-// a few channels ahead: one core has only ~16 outstanding misses, and without
-// it each 1920-byte row waits out its own latency (copy rate 10 -> 15+ GB/s).
-// (Prefetching the next item's rows during the tiles instead slowed the tiles
-// as much as it saved: the misses hold the fill buffers the tiles need.)
+// a few channels ahead, so that each 1920-byte row does not wait out its own
+// memory latency (measured: both row copies of the main size 13.5 -> 11.7 ms on
+// one thread; a stand-alone copy of the same rows 8 -> 11-13 GB/s). Prefetching
+// the next item's rows during the tiles instead, in any amount or pattern tried,
+// slowed the tiles at least as much as it saved.
 template <class T>
 inline void prefetch_row(const T* row, int64_t n) {
   const char* p = reinterpret_cast<const char*>(row);
