@@ -23,6 +23,9 @@ SHAPES = {
     "w1": (1, 8, 2, 1, 3, -3, 1, 1),
     "single_displacement": (1, 5, 18, 64, 0, 0, 1, 1),
     "range_not_multiple_of_stride": (1, 4, 3, 26, 10, 1, 4, 2),
+    # Rows a whole number of vectors, planes vector-aligned, a wide band: the forward's
+    # mask-free path for the planes whose lanes all pair on the row.
+    "aligned_rows_wide_band": (2, 24, 3, 64, 40, -3, 1, 1),
 }
 DTYPES = [torch.float32, torch.float64]
 
@@ -237,7 +240,7 @@ def test_errors_of_the_raw_op():
 
 
 @pytest.mark.parametrize("shape", [(1, 3, 2, 9, 4, -3, 1, 1), (2, 40, 3, 37, 24, 0, 1, 1),
-                                   (1, 8, 2, 30, 10, -10, 2, 2)])
+                                   (1, 8, 2, 30, 10, -10, 2, 2), (2, 8, 2, 64, 40, 0, 1, 1)])
 def test_non_finite_inputs_propagate_as_in_reference(shape, isa):
     # inf / nan at the row ends and inside: they reach exactly the outputs and
     # gradients the reference gives them (off-row pairs contribute nothing).
