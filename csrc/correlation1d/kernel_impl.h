@@ -344,30 +344,31 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       auto emit = [&](int64_t x0, const T* sb, int64_t k_begin, int64_t k_end) {
         const int nx = static_cast<int>(min64(N, Xn - x0));
         T* const row0 = plane_row(p.out, s, s.G * DA, b, g * DA + kp, y);
-        auto one = [&](int64_t k) {
+        auto sums = [&](int64_t k, int a, int e) {
+          return direct ? V::load(sb + k * N) : V::gather(sb + (k - tmin) * N, out_idx, a, e);
+        };
+        // Planes whose lanes [0, nx) all pair on the row, k in [kf0, kf1): no masks
+        // (most of the output); the others keep the lanes in [a, e) only.
+        const int64_t kf0 = clamp64(x0 + nx - e0, k_begin, k_end);
+        const int64_t kf1 = clamp64(x0 - a0 + 1, kf0, k_end);
+        auto masked = [&](int64_t k) {
           const int a = static_cast<int>(clamp64(a0 + k - x0, 0, nx));
           const int e = static_cast<int>(clamp64(e0 + k - x0, a, nx));
-          typename V::R v = V::zero();
           // (Tiles skipped below hold only lanes outside [a, e).)
-          if (a < e && direct) v = V::keep(V::mul(V::load(sb + k * N), scale), a, e);
-          else if (a < e) v = V::mul(V::gather(sb + (k - tmin) * N, out_idx, a, e), scale);
+          const typename V::R v = a < e ? V::keep(V::mul(sums(k, a, e), scale), a, e) : V::zero();
           store_lanes(row0 + k * plane, r + S * x0, S, v, nx);
         };
-        // The planes where every lane pairs on the row and the vector is whole and
-        // aligned, k in [kf0, kf1): no masks, no checks (most of the output).
-        int64_t kf0 = k_end, kf1 = k_end;
+        for (int64_t k = k_begin; k < kf0; ++k) masked(k);
+        // Whole aligned vectors in aligned planes: streamed directly (store_lanes'
+        // per-vector checks measured 2 % of the main-size forward).
         T* const first = row0 + x0;
         if (S == 1 && nx == N && planes_aligned &&
-            (reinterpret_cast<uintptr_t>(first) & (sizeof(typename V::R) - 1)) == 0) {
-          kf0 = clamp64(x0 + N - e0, k_begin, k_end);
-          kf1 = clamp64(x0 - a0 + 1, kf0, k_end);
-        }
-        for (int64_t k = k_begin; k < kf0; ++k) one(k);
-        for (int64_t k = kf0; k < kf1; ++k) {
-          const typename V::R v = direct ? V::load(sb + k * N) : V::gather(sb + (k - tmin) * N, out_idx, 0, N);
-          V::stream(first + k * plane, V::mul(v, scale));
-        }
-        for (int64_t k = kf1; k < k_end; ++k) one(k);
+            (reinterpret_cast<uintptr_t>(first) & (sizeof(typename V::R) - 1)) == 0)
+          for (int64_t k = kf0; k < kf1; ++k) V::stream(first + k * plane, V::mul(sums(k, 0, N), scale));
+        else
+          for (int64_t k = kf0; k < kf1; ++k)
+            store_lanes(row0 + k * plane, r + S * x0, S, V::mul(sums(k, 0, N), scale), nx);
+        for (int64_t k = kf1; k < k_end; ++k) masked(k);
       };
       for (int64_t x0 = 0; x0 < Xp; x0 += N) {
         T* sb = SB + ((x0 / N) % 2) * nt * N;
