@@ -40,10 +40,12 @@ Shape check_args(const at::Tensor& features, const at::Tensor& disparity,
 const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
 
 // Rows are the work items (csrc/parallel.h); a chunk carries ~64k elements of work,
-// and there are at least ~8 chunks per thread. Each worker has its own scratch.
+// and there are at least ~8 chunks per thread. Each worker has its own scratch, sized
+// by the table `k` whose `kernel` runs: the caller looks the table up once, so a
+// concurrent set_cpu_capability() cannot size the scratch for another path.
 template <class T, class Fn>
-void run_rows(const Shape& s, bool backward, Fn kernel, const Pointers<T>& p) {
-  const int64_t bytes = kernels().scratch_bytes(s, sizeof(T), backward);
+void run_rows(const Kernels& k, const Shape& s, bool backward, Fn kernel, const Pointers<T>& p) {
+  const int64_t bytes = k.scratch_bytes(s, sizeof(T), backward);
   const int64_t rows = s.B * s.H, per_row = (s.C + 1) * s.W;
   const int64_t by_work = (int64_t(1) << 16) / (per_row > 0 ? per_row : 1);
   const int64_t spread = rows / (8 * at::get_num_threads());
@@ -68,12 +70,12 @@ std::tuple<at::Tensor, at::Tensor> forward(const at::Tensor& features,
   if (F.scalar_type() == at::kFloat) {
     Pointers<float> p{F.data_ptr<float>(), D.data_ptr<float>(), out.data_ptr<float>(),
                       return_mask ? mask.data_ptr<float>() : nullptr, nullptr, nullptr, nullptr};
-    run_rows(s, false, k.forward_f32, p);
+    run_rows(k, s, false, k.forward_f32, p);
   } else {
     Pointers<double> p{F.data_ptr<double>(), D.data_ptr<double>(), out.data_ptr<double>(),
                        return_mask ? mask.data_ptr<double>() : nullptr, nullptr, nullptr,
                        nullptr};
-    run_rows(s, false, k.forward_f64, p);
+    run_rows(k, s, false, k.forward_f64, p);
   }
   return {out, mask};
 }
@@ -103,13 +105,13 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
                       nullptr, nullptr, G.data_ptr<float>(),
                       need_features ? grad_features.data_ptr<float>() : nullptr,
                       need_disparity ? grad_disparity.data_ptr<float>() : nullptr};
-    run_rows(s, true, k.backward_f32, p);
+    run_rows(k, s, true, k.backward_f32, p);
   } else {
     Pointers<double> p{need_disparity ? F.data_ptr<double>() : nullptr, D.data_ptr<double>(),
                        nullptr, nullptr, G.data_ptr<double>(),
                        need_features ? grad_features.data_ptr<double>() : nullptr,
                        need_disparity ? grad_disparity.data_ptr<double>() : nullptr};
-    run_rows(s, true, k.backward_f64, p);
+    run_rows(k, s, true, k.backward_f64, p);
   }
   return {grad_features, grad_disparity};
 }
