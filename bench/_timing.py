@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import platform
 import statistics
 import time
 
@@ -43,9 +44,32 @@ def copy_gbps(nbytes: int = 1 << 30) -> float:
     return 2 * nbytes / (ms * 1e-3) / 1e9
 
 
+def cpu_model() -> str:
+    """The CPU's model string as lscpu prints it ('AMD EPYC', 'Intel(R) Xeon(R) ...'),
+    with the x86 family/model numbers or the Arm implementer/part where the kernel
+    reports them: the same model string can name several microarchitectures."""
+    fields: dict[str, str] = {}
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if not line.strip():
+                    break  # the first processor is enough
+                key, _, value = line.partition(":")
+                fields.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    name = fields.get("model name") or platform.processor() or platform.machine()
+    if "cpu family" in fields:
+        return f"{name} (family {fields['cpu family']} model {fields.get('model', '?')})"
+    if "CPU implementer" in fields:
+        return f"{name} (implementer {fields['CPU implementer']} part {fields.get('CPU part', '?')})"
+    return name
+
+
 def machine() -> dict:
     """Limits measured now, in this process: quote every figure against these."""
     return {
+        "cpu": cpu_model(),
         "threads": torch.get_num_threads(),
         "peak_gflops": peak_gflops(),
         "copy_gbps": copy_gbps(),

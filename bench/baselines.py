@@ -20,3 +20,23 @@ def correlation1d_bmm(left: torch.Tensor, right: torch.Tensor, max_disp: int, mi
     valid = (j >= 0) & (j < w)
     band = full[:, x.view(1, w).expand_as(j), j.clamp(0, w - 1)] * valid  # [B*H, D, W]
     return band.view(b, h, -1, w).permute(0, 2, 1, 3)
+
+
+def groupwise_correlation_loop(left: torch.Tensor, right: torch.Tensor, num_disp: int,
+                               groups: int) -> torch.Tensor:
+    """Group-wise correlation the way the GwcNet family builds it in plain torch: one
+    step per disparity d = 0..num_disp-1, the grouped mean of the channel products of
+    the overlapping columns, zero where x - d is off the row.
+
+    Written here from that definition (GwcNet, Guo et al., CVPR 2019: the mean over the
+    C/G channels of each group of <f_l(x), f_r(x - d)>); [B, G, D, H, W].
+    """
+    b, c, h, w = left.shape
+    cg = c // groups
+    volume = left.new_zeros(b, groups, num_disp, h, w)
+    for d in range(num_disp):
+        if d >= w:
+            break
+        prod = left[..., d:] * right[..., : w - d]
+        volume[:, :, d, :, d:] = prod.view(b, groups, cg, h, w - d).mean(dim=2)
+    return volume

@@ -37,21 +37,32 @@ SIZES = [(32, 544, 960), (128, 272, 480)]
 QUICK_SIZES = [(32, 136, 240), (64, 68, 120)]
 
 
-def make_inputs(c: int, h: int, w: int, seed: int = 0, rough: bool = False):
-    """Features ~ N(0, 1) [1, C, H, W] and a disparity [1, 1, H, W] in 0..48 px.
+# The disparities a warp meets: a constant (a fronto-parallel plane, or a network's
+# first iterations), a smooth field like an upsampled network output, and i.i.d.
+# noise (the worst case for the kernel's window blocks).
+DISPARITY_KINDS = ("constant", "smooth", "rough")
 
-    The default disparity is smooth like an upsampled network output: a random
-    field at 1/32 resolution upsampled bilinearly (slopes up to ~1 px/px), so that
-    some samples look outside the row and some rows stretch or squeeze. ``rough``
-    gives i.i.d. uniform disparities instead (the kernel's slow path).
+
+def make_inputs(c: int, h: int, w: int, seed: int = 0, kind: str = "smooth"):
+    """Features ~ N(0, 1) [1, C, H, W] and a disparity [1, 1, H, W] of the given kind.
+
+    - ``constant``: 20.3 px everywhere (a fractional shift: both taps are used);
+    - ``smooth``: a random field in 0..48 px at 1/32 resolution upsampled bilinearly
+      (slopes up to ~1 px/px), so that some samples look outside the row and some rows
+      stretch or squeeze;
+    - ``rough``: i.i.d. uniform disparities in 0..48 px.
     """
     g = torch.Generator().manual_seed(seed)
     features = torch.randn(1, c, h, w, generator=g)
-    if rough:
+    if kind == "rough":
         disparity = torch.rand(1, 1, h, w, generator=g) * 48
-    else:
+    elif kind == "constant":
+        disparity = torch.full((1, 1, h, w), 20.3)
+    elif kind == "smooth":
         coarse = torch.rand(1, 1, max(h // 32, 2), max(w // 32, 2), generator=g) * 48
         disparity = F.interpolate(coarse, size=(h, w), mode="bilinear", align_corners=False)
+    else:
+        raise ValueError(f"kind: expected one of {DISPARITY_KINDS}, got {kind!r}")
     return features, disparity.contiguous()
 
 
@@ -110,14 +121,15 @@ def _fwd_bwd(fn, features, disparity, grad):
 def run(machine: dict, quick: bool = False) -> list[dict]:
     rows = []
     reps = 3 if quick else 9
-    cases = [(size, False) for size in (QUICK_SIZES if quick else SIZES)]
-    cases.append(((QUICK_SIZES if quick else SIZES)[0], True))
-    for (c, h, w), rough in cases:
-        features, disparity = make_inputs(c, h, w, rough=rough)
+    sizes = QUICK_SIZES if quick else SIZES
+    # Every disparity kind at the full-resolution size, the smooth one at the other.
+    cases = [(sizes[0], kind) for kind in DISPARITY_KINDS] + [(size, "smooth") for size in sizes[1:]]
+    for (c, h, w), kind in cases:
+        features, disparity = make_inputs(c, h, w, kind=kind)
         features.requires_grad_()
         disparity.requires_grad_()
         grad = torch.randn(features.shape, generator=torch.Generator().manual_seed(1))
-        size = f"C={c} H={h} W={w}" + (" rough disparity" if rough else "")
+        size = f"C={c} H={h} W={w} {kind} disparity"
         pixels = h * w * features.shape[0]
         for op, make, nbytes in (
             ("disparity_warp fwd", lambda fn: _fwd(fn, features, disparity), 4 * pixels * (2 * c + 1)),
