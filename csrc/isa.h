@@ -1,14 +1,32 @@
-// Run-time choice of the SIMD path. Every kernel is compiled once per ISA (see
-// csrc/<op>/kernel_<isa>.cpp); the active path is the best one this CPU supports,
+// Run-time choice of the SIMD path. Every op's kernels are compiled once per path
+// (csrc/simd/kernels_<isa>.cpp); the active path is the best one this CPU supports,
 // lowered by EDGESTEREO_OPS_ISA=portable|avx2|avx512 at load time or by
 // set_cpu_capability() at run time (tests use that to cover every path).
+//
+// Torch-free: the per-path kernel files include it.
 #pragma once
 
 #include <string>
+#include <type_traits>
+
+// The paths as numbers, so that the preprocessor can test ES_ISA (the path a kernel
+// file is compiled for: `#define ES_ISA ES_ISA_AVX2`) and C++ can turn it into the
+// enum (Isa(ES_ISA)).
+#define ES_ISA_PORTABLE 0
+#define ES_ISA_AVX2 1
+#define ES_ISA_AVX512 2
+
+// The paths this build compiles kernels for, each X(name) with Isa::name and
+// csrc/simd/<name>.h. Portable everywhere; the x86 paths on x86-64 only.
+#if defined(__x86_64__) || defined(_M_X64)
+#define ES_COMPILED_ISAS(X) X(portable) X(avx2) X(avx512)
+#else
+#define ES_COMPILED_ISAS(X) X(portable)
+#endif
 
 namespace edgestereo {
 
-enum class Isa : int { portable = 0, avx2 = 1, avx512 = 2 };
+enum class Isa : int { portable = ES_ISA_PORTABLE, avx2 = ES_ISA_AVX2, avx512 = ES_ISA_AVX512 };
 
 Isa best_supported_isa();
 Isa active_isa();
@@ -16,15 +34,44 @@ const char* isa_name(Isa isa);
 // Selects `name` (must be supported by this CPU); returns the previous path's name.
 std::string set_active_isa(const std::string& name);
 
-// Picks the table of kernel entry points that matches the active path.
-template <class Kernels>
-const Kernels& select_kernels(const Kernels& portable, const Kernels& avx2,
-                              const Kernels& avx512) {
-  switch (active_isa()) {
-    case Isa::avx512: return avx512;
-    case Isa::avx2: return avx2;
-    default: return portable;
+
+// Calls f(std::integral_constant<Isa, I>) for the compiled path I == isa (the
+// portable one for a path this build does not compile).
+template <class F>
+decltype(auto) with_isa(Isa isa, F&& f) {
+  switch (isa) {
+#define ES_ISA_CASE(name) \
+  case Isa::name:         \
+    return f(std::integral_constant<Isa, Isa::name>());
+    ES_COMPILED_ISAS(ES_ISA_CASE)
+#undef ES_ISA_CASE
+    default:
+      return f(std::integral_constant<Isa, Isa::portable>());
   }
 }
 
 }  // namespace edgestereo
+
+// In an op's kernel.h, after its `struct Kernels`: the table of each compiled path,
+// kernels<Isa::name>() (defined where csrc/simd/kernels_<name>.cpp compiles the op's
+// kernel_impl.h), and kernels_for(isa). An entry point looks its table up once per
+// call and takes everything from that one table.
+#define ES_DECLARE_KERNEL_TABLES()                                                     \
+  template <::edgestereo::Isa>                                                         \
+  const Kernels& kernels();                                                            \
+  ES_COMPILED_ISAS(ES_DECLARE_KERNEL_TABLE_OF)                                         \
+  inline const Kernels& kernels_for(::edgestereo::Isa isa) {                           \
+    return ::edgestereo::with_isa(                                                     \
+        isa, [](auto i) -> const Kernels& { return kernels<decltype(i)::value>(); }); \
+  }
+#define ES_DECLARE_KERNEL_TABLE_OF(name) \
+  template <>                            \
+  const Kernels& kernels<::edgestereo::Isa::name>();
+
+// At the end of an op's kernel_impl.h: the definition of that declaration for the path
+// being compiled, from the table `table` of the path's namespace.
+#define ES_DEFINE_KERNEL_TABLE(table)               \
+  template <>                                       \
+  const Kernels& kernels<::edgestereo::Isa(ES_ISA)>() { \
+    return table;                                   \
+  }

@@ -45,17 +45,13 @@ void run_items(int64_t items, Fn kernel) {
   parallel_chunks(items, chunk > 8 ? 8 : chunk, [&] { return kernel; });
 }
 
-const Kernels& kernels() {
-  return select_kernels(kernels_portable, kernels_avx2, kernels_avx512);
-}
-
 at::Tensor forward(const at::Tensor& left, const at::Tensor& right, int64_t max_disp,
                    int64_t min_disp, int64_t stride, int64_t groups) {
   const Shape s = check_args(left, right, max_disp, min_disp, stride, groups);
   at::Tensor out = empty_output({s.B, s.G, s.D, s.H, s.W}, left.options());
   if (out.numel() == 0) return out;
   const at::Tensor L = left.contiguous(), R = right.contiguous();
-  const Kernels& k = kernels();
+  const Kernels& k = kernels_for(active_isa());
   const int64_t items = k.forward_items(s, L.element_size());
   if (L.scalar_type() == at::kFloat) {
     Pointers<float> p{L.data_ptr<float>(), R.data_ptr<float>(), out.data_ptr<float>(),
@@ -90,7 +86,7 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
     return {grad_left, grad_right};
   }
   const at::Tensor L = left.contiguous(), R = right.contiguous(), G = grad_output.contiguous();
-  const Kernels& k = kernels();
+  const Kernels& k = kernels_for(active_isa());
   const int64_t items = k.backward_items(s, L.element_size());
   if (L.scalar_type() == at::kFloat) {
     Pointers<float> p{L.data_ptr<float>(), R.data_ptr<float>(), nullptr, G.data_ptr<float>(),

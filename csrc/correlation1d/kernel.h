@@ -6,6 +6,8 @@
 
 #include <cstdint>
 
+#include "isa.h"
+
 namespace edgestereo {
 namespace correlation1d {
 
@@ -39,9 +41,7 @@ struct Kernels {
   void (*backward_f64)(const Shape&, const Pointers<double>&, int64_t begin, int64_t end);
 };
 
-extern const Kernels kernels_portable;
-extern const Kernels kernels_avx2;
-extern const Kernels kernels_avx512;
+ES_DECLARE_KERNEL_TABLES()
 
 }  // namespace correlation1d
 }  // namespace edgestereo

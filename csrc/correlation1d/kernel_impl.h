@@ -1,6 +1,5 @@
-// The correlation algorithm, included once per ISA by kernel_<isa>.cpp inside an
-// ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC target` and
-// its vector helpers (ES_SIMD_NS: csrc/simd/<isa>.h).
+// The correlation algorithm on the SIMD layer (csrc/simd/simd.h), compiled once per
+// path by csrc/simd/kernels_<isa>.cpp inside that path's namespace (ES_ISA_NS).
 //
 // One work item is one image row (b, y) of one channel group, so items write
 // disjoint outputs with a fixed summation order: results are bitwise the same for
@@ -27,13 +26,8 @@
 // row of channels, a register window sliding along the band, and a transposing
 // store of the results; no diagonal waste, no gathers, no masks.
 #ifndef ES_ISA_NS
-#error "include through kernel_<isa>.cpp"
+#error "include through csrc/simd/ops.h"
 #endif
-
-#include <cstdint>
-#include <cstdlib>
-#include <cstring>
-#include <new>
 
 #include "correlation1d/kernel.h"
 
@@ -42,8 +36,9 @@ namespace correlation1d {
 namespace ES_ISA_NS {
 namespace {
 
-namespace simd_isa = ::edgestereo::simd::ES_SIMD_NS;
-using Tiles = simd_isa::Tiles;
+namespace sv = ::edgestereo::simd::ES_ISA_NS;
+#include "correlation1d/tuning.h"
+using Tune = Tuning<sv::kIsa>;
 
 inline int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
 inline int64_t max64(int64_t a, int64_t b) { return a > b ? a : b; }
@@ -115,7 +110,7 @@ void stage_row(const T* src, int64_t pos0, int64_t S, int64_t lo, int64_t hi, in
 template <class T>
 void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo, int64_t hi,
           int64_t nq, T* dst, int64_t pitch) {
-  using V = simd_isa::Vec<T>;
+  using V = sv::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
   for (int64_t q = 0; q < nq; q += N) {
@@ -152,8 +147,8 @@ void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo,
 // Writes lanes [0, n) of v to row positions pos0 + S * l (streaming a full
 // aligned vector: results are written once, so skip the read-for-ownership).
 template <class T>
-void store_lanes(T* row, int64_t pos0, int64_t S, typename simd_isa::Vec<T>::R v, int n) {
-  using V = simd_isa::Vec<T>;
+void store_lanes(T* row, int64_t pos0, int64_t S, typename sv::Vec<T>::R v, int n) {
+  using V = sv::Vec<T>;
   constexpr int N = V::N;
   if (S == 1) {
     T* dst = row + pos0;
@@ -189,16 +184,15 @@ inline void prefetch_row(const T* row, int64_t n) {
   for (p = reinterpret_cast<const char*>(reinterpret_cast<uintptr_t>(p) & ~uintptr_t(63)); p < e; p += 64)
     __builtin_prefetch(p, 0, 3);
 }
-constexpr int64_t kStagePrefetch = 2;  // channels ahead (2-12 measured, 2 best)
 
 int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 
 // A narrow band is cheaper without the N - 1 extra diagonals: plain unaligned
 // loads of the shifted rows instead of broadcasts (about half the FMA rate, but
 // every lane useful, and no gathers nor transposes). The crossover is per ISA
-// (Tiles::narrow_fwd, measured at the main and residual sizes).
+// (Tune::narrow_fwd, measured at the main and residual sizes).
 inline bool narrow_band(int64_t D) {
-  return D <= Tiles::narrow_fwd;
+  return D <= Tune::narrow_fwd;
 }
 
 // The displacements that pair some x with a column on the row, d_k in (-W, W):
@@ -227,7 +221,7 @@ void zero_rows(T* base, const Shape& s, int64_t cx, int64_t b, int64_t c0, int64
 //   DIRECT (narrow band, rows): acc_{k0+i}[l] = sum_c ls[c][l] * rs[c][l - i]
 template <class T, int TT, bool DIRECT>
 void fwd_tile(const T* ls, int64_t lp, const T* rs, int64_t rp, int64_t cg, T* sb) {
-  using V = simd_isa::Vec<T>;
+  using V = sv::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
   R acc[TT];
@@ -259,7 +253,7 @@ using FwdTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
 
 template <class T, int TT>
 FwdTileFn<T> fwd_tile_for(bool direct) {
-  if constexpr (TT <= Tiles::fwd_tt) return direct ? &fwd_tile<T, TT, true> : &fwd_tile<T, TT, false>;
+  if constexpr (TT <= Tune::fwd_tt) return direct ? &fwd_tile<T, TT, true> : &fwd_tile<T, TT, false>;
   return nullptr;
 }
 
@@ -285,7 +279,7 @@ FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
 
 template <class T>
 void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
-  using V = simd_isa::Vec<T>;
+  using V = sv::Vec<T>;
   constexpr int N = V::N;
   const Live live = live_band(s);
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
@@ -299,7 +293,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   // direct: tile rows are the displacements k in [0, nt).
   const bool direct = narrow_band(D);
   const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
-  const int64_t ntiles = ceil_div(nd, Tiles::fwd_tt);
+  const int64_t ntiles = ceil_div(nd, Tune::fwd_tt);
   const int64_t TT = max64(2, round_up(ceil_div(nd, ntiles), 2)), nt = ntiles * TT;
   const FwdTileFn<T> tile = pick_fwd_tile<T>(TT, direct);
   const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
@@ -314,7 +308,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
   T* const SB = buf + o_sb;
-  const typename V::I out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
+  const typename V::GI out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
   const typename V::R scale = V::set1(T(1) / T(cg));
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
@@ -324,9 +318,9 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
       const int64_t jb = r - live.min_disp;  // right position of class column j' = 0
       for (int64_t c = 0; c < cg; ++c) {
-        if (r == 0 && c + kStagePrefetch < cg) {
-          prefetch_row(plane_row(p.left, s, s.C, b, g * cg + c + kStagePrefetch, y), W);
-          prefetch_row(plane_row(p.right, s, s.C, b, g * cg + c + kStagePrefetch, y), W);
+        if (r == 0 && c + Tune::stage_prefetch < cg) {
+          prefetch_row(plane_row(p.left, s, s.C, b, g * cg + c + Tune::stage_prefetch, y), W);
+          prefetch_row(plane_row(p.right, s, s.C, b, g * cg + c + Tune::stage_prefetch, y), W);
         }
         stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xp, LS + c * lp);
         stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
@@ -386,7 +380,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D);
     }
   }
-  simd_isa::stream_fence();
+  sv::stream_fence();
 }
 
 // ---------------------------------------------------------------------------
@@ -404,7 +398,7 @@ constexpr int pos_mod(int a, int m) { return ((a % m) + m) % m; }
 
 template <class T, int X, int CV, int DIR>
 void lanes_tile(const T* g, int64_t gstep, const T* rows, int64_t cpd, int64_t D, T* out) {
-  using V = simd_isa::Vec<T>;
+  using V = sv::Vec<T>;
   using R = typename V::R;
   constexpr int N = V::N;
   R acc[X][CV], w[X][CV];
@@ -459,12 +453,12 @@ struct PendingStore {
   int64_t q = 0, c0 = 0;  // next block
 
   int64_t blocks() const {
-    constexpr int N = simd_isa::Vec<T>::N;
+    constexpr int N = sv::Vec<T>::N;
     return ot == nullptr ? 0 : ceil_div(nq, N) * ceil_div(cg, N);
   }
   // Writes up to n blocks of N columns by N channels.
   void step(int64_t n) {
-    using V = simd_isa::Vec<T>;
+    using V = sv::Vec<T>;
     using R = typename V::R;
     constexpr int N = V::N;
     if (ot == nullptr) return;
@@ -487,12 +481,12 @@ struct PendingStore {
 template <class T>
 void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end,
                     const Live& live) {
-  using V = simd_isa::Vec<T>;
+  using V = sv::Vec<T>;
   constexpr int N = V::N;
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
   // One channel vector per tile (and wider tiles) when the group fits in one.
   const bool one = cg <= N;
-  constexpr int X1 = Tiles::lanes_x1, X2 = Tiles::lanes_x2;
+  constexpr int X1 = Tune::lanes_x1, X2 = Tune::lanes_x2;
   const int64_t X = one ? X1 : X2, CB = one ? N : 2 * N;
   const LanesTileFn<T> tile_left = one ? &lanes_tile<T, X1, 1, -1> : &lanes_tile<T, X2, 2, -1>;
   const LanesTileFn<T> tile_right = one ? &lanes_tile<T, X1, 1, 1> : &lanes_tile<T, X2, 2, 1>;
@@ -566,7 +560,7 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
     }
   }
   pending.finish();
-  simd_isa::stream_fence();
+  sv::stream_fence();
 }
 
 template <class T>
@@ -583,12 +577,14 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
   backward_lanes(s, p, begin, end, live);
 }
 
-}  // namespace
-
-extern const Kernels kernels = {
+const Kernels table = {
     row_items, row_items, forward<float>, forward<double>, backward<float>, backward<double>,
 };
 
+}  // namespace
 }  // namespace ES_ISA_NS
+
+ES_DEFINE_KERNEL_TABLE(ES_ISA_NS::table)
+
 }  // namespace correlation1d
 }  // namespace edgestereo

@@ -37,8 +37,6 @@ Shape check_args(const at::Tensor& features, const at::Tensor& disparity,
   return Shape{B, C, H, W, padding_mode == "border"};
 }
 
-const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
-
 // Rows are the work items (csrc/parallel.h); a chunk carries ~64k elements of work,
 // and there are at least ~8 chunks per thread. Each worker has its own scratch, sized
 // by the table `k` whose `kernel` runs: the caller looks the table up once, so a
@@ -66,7 +64,7 @@ std::tuple<at::Tensor, at::Tensor> forward(const at::Tensor& features,
                                 : at::empty({0}, features.options());
   if (s.B * s.H * s.W == 0) return {out, mask};
   const at::Tensor F = features.contiguous(), D = disparity.contiguous();
-  const Kernels& k = kernels();
+  const Kernels& k = kernels_for(active_isa());
   if (F.scalar_type() == at::kFloat) {
     Pointers<float> p{F.data_ptr<float>(), D.data_ptr<float>(), out.data_ptr<float>(),
                       return_mask ? mask.data_ptr<float>() : nullptr, nullptr, nullptr, nullptr};
@@ -99,7 +97,7 @@ std::tuple<at::Tensor, at::Tensor> backward(const at::Tensor& grad_output,
   // stand-in with the right shape otherwise, which must not be materialized).
   const at::Tensor F = need_disparity ? features.contiguous() : at::Tensor();
   const at::Tensor D = disparity.contiguous(), G = grad_output.contiguous();
-  const Kernels& k = kernels();
+  const Kernels& k = kernels_for(active_isa());
   if (features.scalar_type() == at::kFloat) {
     Pointers<float> p{need_disparity ? F.data_ptr<float>() : nullptr, D.data_ptr<float>(),
                       nullptr, nullptr, G.data_ptr<float>(),

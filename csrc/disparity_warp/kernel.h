@@ -4,6 +4,8 @@
 
 #include <cstdint>
 
+#include "isa.h"
+
 namespace edgestereo {
 namespace disparity_warp {
 
@@ -41,9 +43,7 @@ struct Kernels {
                        int64_t end);
 };
 
-extern const Kernels kernels_portable;
-extern const Kernels kernels_avx2;
-extern const Kernels kernels_avx512;
+ES_DECLARE_KERNEL_TABLES()
 
 }  // namespace disparity_warp
 }  // namespace edgestereo

@@ -1,7 +1,5 @@
-// The disparity-warp algorithm, included once per ISA by kernel_<isa>.cpp inside an
-// ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC target`. The file
-// also sets ES_WARP_SIMD (0 scalar, 2 AVX2+FMA, 3 AVX-512): g++ does not define
-// __AVX2__ / __AVX512F__ for a target pragma, so the intrinsics are chosen by hand.
+// The disparity-warp algorithm on the SIMD layer (csrc/simd/simd.h), compiled once
+// per path by csrc/simd/kernels_<isa>.cpp inside that path's namespace (ES_ISA_NS).
 //
 // Per row (b, y) the sampling plan (two tap indices and four coefficients per x) is
 // computed once from the disparity and reused for every channel. Every pass is then a
@@ -9,22 +7,12 @@
 // - forward and disparity gradient: output x reads F[i0[x]] and F[i1[x]];
 // - feature gradient, a scatter along the row, becomes a gather per target t through
 //   a per-row CSR list of the (x, weight) pairs whose taps land on t (x ascending).
-// The SIMD paths cut a row into blocks of L outputs. Where all sources of a block lie
-// in a window of 2L elements (true wherever the disparity is smooth) the block costs
-// two window loads and a few two-source permutes; other blocks and the row tail run
-// scalar code that sums the same terms in the same order.
+// The block paths (Tuning::blocks) cut a row into blocks of L = N outputs. Where all
+// sources of a block lie in a window of 2L elements (true wherever the disparity is
+// smooth) the block costs two window loads and a few two-source permutes; other blocks
+// and the row tail run scalar code that sums the same terms in the same order.
 #ifndef ES_ISA_NS
-#error "include through kernel_<isa>.cpp"
-#endif
-#ifndef ES_WARP_SIMD
-#error "kernel_<isa>.cpp must define ES_WARP_SIMD"
-#endif
-
-#include <cstdint>
-#include <cstring>
-
-#if ES_WARP_SIMD
-#include <immintrin.h>
+#error "include through csrc/simd/ops.h"
 #endif
 
 #include "disparity_warp/kernel.h"
@@ -33,6 +21,10 @@ namespace edgestereo {
 namespace disparity_warp {
 namespace ES_ISA_NS {
 namespace {
+
+namespace sv = ::edgestereo::simd::ES_ISA_NS;
+#include "disparity_warp/tuning.h"
+using Tune = Tuning<sv::kIsa>;
 
 // Builtins, not <cmath>: no inline function compiled for this ISA can leak into
 // another ISA's code through the linker.
@@ -162,294 +154,12 @@ inline Window make_window(int64_t lo, int64_t hi, int64_t W, int L) {
   return win;
 }
 
-// SIMD traits: V::L lanes; a window of 2L elements is held in two registers (lo, hi)
-// and read with two-source permutes. idx() expands window positions stored as bytes
-// (feature-gradient slots), encode() writes them as an index register (tap blocks);
-// plan() (AVX-512 only, kVectorPlan) is plan_row + plan_tap_blocks for one block.
-struct NoSimd {
-  static constexpr int L = 1;
-};
-
-#if ES_WARP_SIMD == 3
-struct VecF {
-  static constexpr int L = 16;
-  using T = float;
-  using V = __m512;
-  using I = __m512i;
-  static V zero() { return _mm512_setzero_ps(); }
-  static V load(const T* p) { return _mm512_loadu_ps(p); }
-  static V load_n(const T* p, int64_t n) {  // n in [1, L]; lanes >= n are 0 and not read
-    return _mm512_maskz_loadu_ps(static_cast<__mmask16>((1u << n) - 1u), p);
-  }
-  static void store(T* p, V v) { _mm512_storeu_ps(p, v); }
-  static void stream(T* p, V v) { _mm512_stream_ps(p, v); }  // p 64-byte aligned
-  static V add(V a, V b) { return _mm512_add_ps(a, b); }
-  static V mul(V a, V b) { return _mm512_mul_ps(a, b); }
-  static V fmadd(V a, V b, V c) { return _mm512_fmadd_ps(a, b, c); }
-  static I idx(const uint8_t* p) {
-    return _mm512_cvtepu8_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
-  }
-  // Window positions as the permute wants them, written at plan time.
-  static void encode(const int* rel, I* image) {
-    alignas(64) int32_t v[16];
-    for (int l = 0; l < 16; ++l) v[l] = rel[l];
-    *image = _mm512_load_si512(v);
-  }
-  static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_ps(lo, i, hi); }
-  static V perm2z(uint32_t m, V lo, I i, V hi) {
-    return _mm512_maskz_permutex2var_ps(static_cast<__mmask16>(m), lo, i, hi);
-  }
-  static constexpr bool kVectorPlan = true;
-
-  // The plan of lanes x .. x + 15 (plan_row's arithmetic, lane-parallel; W < 2^24 so
-  // every position is exact) and their block window, in one pass.
-  template <class Block>
-  static void plan(const Shape& s, const T* disp, int64_t x, const Plan<T>& p, T* mask,
-                   Block& b) {
-    const V zero = _mm512_setzero_ps(), one = _mm512_set1_ps(1.0f);
-    const V last = _mm512_set1_ps(float(s.W - 1));
-    const V iota = _mm512_setr_ps(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    V xs = _mm512_sub_ps(_mm512_add_ps(_mm512_set1_ps(float(x)), iota), _mm512_loadu_ps(disp + x));
-    __mmask16 valid, slope;
-    if (s.border) {
-      valid = _mm512_cmp_ps_mask(_mm512_sub_ps(xs, xs), zero, _CMP_EQ_OQ);  // finite
-      slope = valid & _mm512_cmp_ps_mask(xs, zero, _CMP_GT_OQ) &
-              _mm512_cmp_ps_mask(xs, last, _CMP_LT_OQ);
-      xs = _mm512_min_ps(_mm512_max_ps(xs, zero), last);
-    } else {
-      valid = _mm512_cmp_ps_mask(xs, _mm512_set1_ps(-1.0f), _CMP_GE_OQ) &
-              _mm512_cmp_ps_mask(xs, _mm512_set1_ps(float(s.W)), _CMP_LT_OQ);
-      slope = valid;
-    }
-    xs = _mm512_maskz_mov_ps(valid, xs);  // nothing else reaches the integer conversion
-    if (mask) {
-      const __mmask16 in = valid & _mm512_cmp_ps_mask(xs, zero, _CMP_GE_OQ) &
-                           _mm512_cmp_ps_mask(xs, last, _CMP_LE_OQ);
-      _mm512_storeu_ps(mask + x, _mm512_maskz_mov_ps(in, one));
-    }
-    const V fl = _mm512_roundscale_ps(xs, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
-    const V w = _mm512_sub_ps(xs, fl);
-    const I x0 = _mm512_cvttps_epi32(fl);  // in [-1, W - 1]
-    const I x1 = _mm512_add_epi32(x0, _mm512_set1_epi32(1));
-    const __mmask16 v0 = valid & _mm512_cmpge_epi32_mask(x0, _mm512_setzero_si512());
-    const __mmask16 v1 = valid & _mm512_cmplt_epi32_mask(x1, _mm512_set1_epi32(int(s.W)));
-    const I i0 = _mm512_maskz_mov_epi32(v0, x0);
-    const I i1 = _mm512_mask_mov_epi32(_mm512_maskz_mov_epi32(valid, _mm512_set1_epi32(int(s.W - 1))),
-                                       v1, x1);
-    const V wa = _mm512_maskz_sub_ps(v0, one, w), wb = _mm512_maskz_mov_ps(v1, w);
-    _mm512_storeu_ps(p.wa + x, wa);
-    _mm512_storeu_ps(p.wb + x, wb);
-    _mm512_storeu_ps(p.ga + x, _mm512_maskz_mov_ps(slope & v0, one));
-    _mm512_storeu_ps(p.gb + x, _mm512_maskz_mov_ps(slope & v1, _mm512_set1_ps(-1.0f)));
-    _mm512_storeu_si512(p.i0 + x, _mm512_cvtepi32_epi64(_mm512_castsi512_si256(i0)));
-    _mm512_storeu_si512(p.i0 + x + 8, _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(i0, 1)));
-    _mm512_storeu_si512(p.i1 + x, _mm512_cvtepi32_epi64(_mm512_castsi512_si256(i1)));
-    _mm512_storeu_si512(p.i1 + x + 8, _mm512_cvtepi32_epi64(_mm512_extracti64x4_epi64(i1, 1)));
-    // Lanes reading a tap for the output or a gradient (reads_taps).
-    const __mmask16 reads = _mm512_cmp_ps_mask(wa, zero, _CMP_NEQ_UQ) |
-                            _mm512_cmp_ps_mask(wb, zero, _CMP_NEQ_UQ) | (slope & (v0 | v1));
-    int64_t lo = 0, hi = 0;
-    if (reads) {
-      lo = _mm512_mask_reduce_min_epi32(reads, i0);
-      hi = _mm512_mask_reduce_max_epi32(reads, i1);
-    }
-    b.win = make_window(lo, hi, s.W, L);
-    const I base = _mm512_set1_epi32(int(lo));
-    b.rel0 = _mm512_maskz_sub_epi32(reads, i0, base);
-    b.rel1 = _mm512_maskz_sub_epi32(reads, i1, base);
-    _mm512_storeu_ps(b.wa, wa);
-    _mm512_storeu_ps(b.wb, wb);
-  }
-};
-struct VecD {
-  static constexpr int L = 8;
-  using T = double;
-  using V = __m512d;
-  using I = __m512i;
-  static V zero() { return _mm512_setzero_pd(); }
-  static V load(const T* p) { return _mm512_loadu_pd(p); }
-  static V load_n(const T* p, int64_t n) {
-    return _mm512_maskz_loadu_pd(static_cast<__mmask8>((1u << n) - 1u), p);
-  }
-  static void store(T* p, V v) { _mm512_storeu_pd(p, v); }
-  static void stream(T* p, V v) { _mm512_stream_pd(p, v); }
-  static V add(V a, V b) { return _mm512_add_pd(a, b); }
-  static V mul(V a, V b) { return _mm512_mul_pd(a, b); }
-  static V fmadd(V a, V b, V c) { return _mm512_fmadd_pd(a, b, c); }
-  static I idx(const uint8_t* p) {
-    return _mm512_cvtepu8_epi64(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
-  }
-  static void encode(const int* rel, I* image) {
-    alignas(64) int64_t v[8];
-    for (int l = 0; l < 8; ++l) v[l] = rel[l];
-    *image = _mm512_load_si512(v);
-  }
-  static V perm2(V lo, I i, V hi) { return _mm512_permutex2var_pd(lo, i, hi); }
-  static V perm2z(uint32_t m, V lo, I i, V hi) {
-    return _mm512_maskz_permutex2var_pd(static_cast<__mmask8>(m), lo, i, hi);
-  }
-  static constexpr bool kVectorPlan = true;
-
-  template <class Block>
-  static void plan(const Shape& s, const T* disp, int64_t x, const Plan<T>& p, T* mask,
-                   Block& b) {
-    const V zero = _mm512_setzero_pd(), one = _mm512_set1_pd(1.0);
-    const V last = _mm512_set1_pd(double(s.W - 1));
-    const V iota = _mm512_setr_pd(0, 1, 2, 3, 4, 5, 6, 7);
-    V xs = _mm512_sub_pd(_mm512_add_pd(_mm512_set1_pd(double(x)), iota), _mm512_loadu_pd(disp + x));
-    __mmask8 valid, slope;
-    if (s.border) {
-      valid = _mm512_cmp_pd_mask(_mm512_sub_pd(xs, xs), zero, _CMP_EQ_OQ);
-      slope = valid & _mm512_cmp_pd_mask(xs, zero, _CMP_GT_OQ) &
-              _mm512_cmp_pd_mask(xs, last, _CMP_LT_OQ);
-      xs = _mm512_min_pd(_mm512_max_pd(xs, zero), last);
-    } else {
-      valid = _mm512_cmp_pd_mask(xs, _mm512_set1_pd(-1.0), _CMP_GE_OQ) &
-              _mm512_cmp_pd_mask(xs, _mm512_set1_pd(double(s.W)), _CMP_LT_OQ);
-      slope = valid;
-    }
-    xs = _mm512_maskz_mov_pd(valid, xs);
-    if (mask) {
-      const __mmask8 in = valid & _mm512_cmp_pd_mask(xs, zero, _CMP_GE_OQ) &
-                          _mm512_cmp_pd_mask(xs, last, _CMP_LE_OQ);
-      _mm512_storeu_pd(mask + x, _mm512_maskz_mov_pd(in, one));
-    }
-    const V fl = _mm512_roundscale_pd(xs, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
-    const V w = _mm512_sub_pd(xs, fl);
-    const I x0 = _mm512_cvttpd_epi64(fl);
-    const I x1 = _mm512_add_epi64(x0, _mm512_set1_epi64(1));
-    const __mmask8 v0 = valid & _mm512_cmpge_epi64_mask(x0, _mm512_setzero_si512());
-    const __mmask8 v1 = valid & _mm512_cmplt_epi64_mask(x1, _mm512_set1_epi64(s.W));
-    const I i0 = _mm512_maskz_mov_epi64(v0, x0);
-    const I i1 = _mm512_mask_mov_epi64(_mm512_maskz_mov_epi64(valid, _mm512_set1_epi64(s.W - 1)),
-                                       v1, x1);
-    const V wa = _mm512_maskz_sub_pd(v0, one, w), wb = _mm512_maskz_mov_pd(v1, w);
-    _mm512_storeu_pd(p.wa + x, wa);
-    _mm512_storeu_pd(p.wb + x, wb);
-    _mm512_storeu_pd(p.ga + x, _mm512_maskz_mov_pd(slope & v0, one));
-    _mm512_storeu_pd(p.gb + x, _mm512_maskz_mov_pd(slope & v1, _mm512_set1_pd(-1.0)));
-    _mm512_storeu_si512(p.i0 + x, i0);
-    _mm512_storeu_si512(p.i1 + x, i1);
-    const __mmask8 reads = _mm512_cmp_pd_mask(wa, zero, _CMP_NEQ_UQ) |
-                           _mm512_cmp_pd_mask(wb, zero, _CMP_NEQ_UQ) | (slope & (v0 | v1));
-    int64_t lo = 0, hi = 0;
-    if (reads) {
-      lo = _mm512_mask_reduce_min_epi64(reads, i0);
-      hi = _mm512_mask_reduce_max_epi64(reads, i1);
-    }
-    b.win = make_window(lo, hi, s.W, L);
-    const I base = _mm512_set1_epi64(lo);
-    b.rel0 = _mm512_maskz_sub_epi64(reads, i0, base);
-    b.rel1 = _mm512_maskz_sub_epi64(reads, i1, base);
-    _mm512_storeu_pd(b.wa, wa);
-    _mm512_storeu_pd(b.wb, wb);
-  }
-};
-#elif ES_WARP_SIMD == 2
-struct VecF {
-  static constexpr int L = 8;
-  static constexpr bool kVectorPlan = false;
-  using T = float;
-  using V = __m256;
-  using I = __m256i;
-  static V zero() { return _mm256_setzero_ps(); }
-  static V load(const T* p) { return _mm256_loadu_ps(p); }
-  static V load_n(const T* p, int64_t n) {  // vmaskmov: masked lanes are not read
-    const __m256i lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-    return _mm256_maskload_ps(p, _mm256_cmpgt_epi32(_mm256_set1_epi32(int(n)), lanes));
-  }
-  static void store(T* p, V v) { _mm256_storeu_ps(p, v); }
-  static void stream(T* p, V v) { _mm256_stream_ps(p, v); }  // p 32-byte aligned
-  static V add(V a, V b) { return _mm256_add_ps(a, b); }
-  static V mul(V a, V b) { return _mm256_mul_ps(a, b); }
-  static V fmadd(V a, V b, V c) { return _mm256_fmadd_ps(a, b, c); }
-  static I idx(const uint8_t* p) {
-    return _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(p)));
-  }
-  static void encode(const int* rel, I* image) {
-    alignas(32) int32_t v[8];
-    for (int l = 0; l < 8; ++l) v[l] = rel[l];
-    *image = _mm256_load_si256(reinterpret_cast<const __m256i*>(v));
-  }
-  // Two-source permute from one-source ones: vpermps uses the low 3 index bits;
-  // bit 3 (moved to the sign bit) picks the register.
-  static V perm2(V lo, I i, V hi) {
-    return _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, i), _mm256_permutevar8x32_ps(hi, i),
-                            _mm256_castsi256_ps(_mm256_slli_epi32(i, 28)));
-  }
-  static V perm2z(uint32_t m, V lo, I i, V hi) {
-    const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
-    const __m256i keep =
-        _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(m)), bits), bits);
-    return _mm256_and_ps(perm2(lo, i, hi), _mm256_castsi256_ps(keep));
-  }
-};
-struct VecD {
-  static constexpr int L = 4;
-  static constexpr bool kVectorPlan = false;
-  using T = double;
-  using V = __m256d;
-  using I = __m256i;  // 8 x int32: the float-lane pair (2k, 2k + 1) of each double k
-  static V zero() { return _mm256_setzero_pd(); }
-  static V load(const T* p) { return _mm256_loadu_pd(p); }
-  static V load_n(const T* p, int64_t n) {
-    const __m256i lanes = _mm256_setr_epi64x(0, 1, 2, 3);
-    return _mm256_maskload_pd(p, _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), lanes));
-  }
-  static void store(T* p, V v) { _mm256_storeu_pd(p, v); }
-  static void stream(T* p, V v) { _mm256_stream_pd(p, v); }
-  static V add(V a, V b) { return _mm256_add_pd(a, b); }
-  static V mul(V a, V b) { return _mm256_mul_pd(a, b); }
-  static V fmadd(V a, V b, V c) { return _mm256_fmadd_pd(a, b, c); }
-  static I idx(const uint8_t* p) {
-    int32_t four;
-    std::memcpy(&four, p, 4);
-    const __m256i k = _mm256_cvtepu8_epi64(_mm_cvtsi32_si128(four));
-    const __m256i two_k = _mm256_slli_epi64(k, 1);
-    return _mm256_or_si256(two_k,
-                           _mm256_slli_epi64(_mm256_add_epi64(two_k, _mm256_set1_epi64x(1)), 32));
-  }
-  static void encode(const int* rel, I* image) {  // float-lane pairs (2k, 2k + 1)
-    alignas(32) int32_t v[8];
-    for (int l = 0; l < 4; ++l) {
-      v[2 * l] = 2 * rel[l];
-      v[2 * l + 1] = 2 * rel[l] + 1;
-    }
-    *image = _mm256_load_si256(reinterpret_cast<const __m256i*>(v));
-  }
-  static V perm2(V lo, I i, V hi) {
-    return _mm256_castps_pd(VecF::perm2(_mm256_castpd_ps(lo), i, _mm256_castpd_ps(hi)));
-  }
-  static V perm2z(uint32_t m, V lo, I i, V hi) {
-    const __m256i bits = _mm256_setr_epi64x(1, 2, 4, 8);
-    const __m256i keep =
-        _mm256_cmpeq_epi64(_mm256_and_si256(_mm256_set1_epi64x(int64_t(m)), bits), bits);
-    return _mm256_and_pd(perm2(lo, i, hi), _mm256_castsi256_pd(keep));
-  }
-};
-#endif
-
-template <class T>
-struct Simd {
-  using type = NoSimd;
-};
-#if ES_WARP_SIMD
-template <>
-struct Simd<float> {
-  using type = VecF;
-};
-template <>
-struct Simd<double> {
-  using type = VecD;
-};
-#endif
-
 // Forward / disparity-gradient block: lane l reads window positions rel0[l], rel1[l]
 // (kept as the permute's index registers) with weights wa[l], wb[l].
 template <class V>
 struct TapBlock {
-  typename V::I rel0, rel1;
-  typename V::T wa[V::L], wb[V::L];
+  typename V::PI rel0, rel1;
+  typename V::T wa[V::N], wb[V::N];
   Window win;
 };
 
@@ -469,7 +179,7 @@ inline bool reads_taps(const Plan<T>& p, int64_t x) {
 
 template <class V, class T>
 void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<V>* blocks) {
-  constexpr int L = V::L;
+  constexpr int L = V::N;
   for (int64_t k = 0; k < W / L; ++k) {
     const int64_t x = k * L;
     int64_t lo = W, hi = -1;
@@ -490,20 +200,69 @@ void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<V>* blocks) {
       b.wa[l] = p.wa[x + l];
       b.wb[l] = p.wb[x + l];
     }
-    V::encode(rel0, &b.rel0);
-    V::encode(rel1, &b.rel1);
+    b.rel0 = V::perm_index(rel0);
+    b.rel1 = V::perm_index(rel1);
   }
 }
 
-// The row's plan and its tap blocks: lane-parallel where the ISA has a vector plan.
+// The plan of lanes x .. x + N - 1 and their tap block in one pass: plan_row's and
+// plan_tap_blocks' arithmetic, lane-parallel. Positions and indices are computed as
+// floating-point integers, exact since W < 2^24; nothing non-finite reaches an
+// integer conversion (invalid lanes are zeroed first).
+template <class V>
+void plan_block(const Shape& s, const typename V::T* disp, int64_t x, const Plan<typename V::T>& p,
+                typename V::T* mask, TapBlock<V>& b) {
+  using T = typename V::T;
+  using R = typename V::R;
+  using M = typename V::M;
+  const R zero = V::zero(), one = V::set1(T(1));
+  const R last = V::set1(T(s.W - 1)), width = V::set1(T(s.W));
+  R xs = V::sub(V::add(V::set1(T(x)), V::iota()), V::loadu(disp + x));
+  M valid, slope;
+  if (s.border) {
+    valid = V::eq(V::sub(xs, xs), zero);  // finite
+    slope = V::both(valid, V::both(V::gt(xs, zero), V::lt(xs, last)));
+    xs = V::min(V::max(xs, zero), last);  // (NaN -> 0: max returns its second operand)
+  } else {
+    valid = V::both(V::ge(xs, V::set1(T(-1))), V::lt(xs, width));
+    slope = valid;
+  }
+  xs = V::select(valid, xs);
+  if (mask) V::storeu(mask + x, V::select(V::both(valid, V::both(V::ge(xs, zero), V::le(xs, last))), one));
+  const R fl = V::floor(xs), w = V::sub(xs, fl), fl1 = V::add(fl, one);  // fl in [-1, W - 1]
+  const M v0 = V::both(valid, V::ge(fl, zero)), v1 = V::both(valid, V::lt(fl1, width));
+  const R i0 = V::select(v0, fl), i1 = V::select(v1, fl1, V::select(valid, last));
+  const R wa = V::select(v0, V::sub(one, w)), wb = V::select(v1, w);
+  V::storeu(p.wa + x, wa);
+  V::storeu(p.wb + x, wb);
+  V::storeu(p.ga + x, V::select(V::both(slope, v0), one));
+  V::storeu(p.gb + x, V::select(V::both(slope, v1), V::set1(T(-1))));
+  V::store_index(p.i0 + x, i0);
+  V::store_index(p.i1 + x, i1);
+  // Lanes reading a tap for the output or a gradient (reads_taps).
+  const M reads = V::either(V::either(V::ne(wa, zero), V::ne(wb, zero)), V::both(slope, V::either(v0, v1)));
+  T lo = T(0), hi = T(0);
+  if (V::any(reads)) {
+    lo = V::reduce_min(reads, i0);
+    hi = V::reduce_max(reads, i1);
+  }
+  b.win = make_window(int64_t(lo), int64_t(hi), s.W, V::N);
+  const R base = V::set1(lo);
+  b.rel0 = V::perm_index(V::select(reads, V::sub(i0, base)));
+  b.rel1 = V::perm_index(V::select(reads, V::sub(i1, base)));
+  V::storeu(b.wa, wa);
+  V::storeu(b.wb, wb);
+}
+
+// The row's plan and its tap blocks: lane-parallel where the path's tuning says so.
 template <class V, class T>
 void plan_row_blocks(const Shape& s, const T* disp, const Plan<T>& p, T* mask,
                      TapBlock<V>* taps) {
-  if constexpr (V::kVectorPlan) {
+  if constexpr (Tune::vector_plan) {
     if (s.W < (int64_t(1) << 24)) {
-      const int64_t nblk = s.W / V::L;
-      for (int64_t k = 0; k < nblk; ++k) V::plan(s, disp, k * V::L, p, mask, taps[k]);
-      plan_row(s, disp, p, mask, nblk * V::L);
+      const int64_t nblk = s.W / V::N;
+      for (int64_t k = 0; k < nblk; ++k) plan_block<V>(s, disp, k * V::N, p, mask, taps[k]);
+      plan_row(s, disp, p, mask, nblk * V::N);
       return;
     }
   }
@@ -550,15 +309,15 @@ void plan_target_blocks(const Csr<T>& q, int64_t W, Window* wins, Slot<L, T>* sl
 }
 
 template <class V>
-inline void load_window(const typename V::T* row, const Window& win, typename V::V& lo,
-                        typename V::V& hi) {
-  constexpr int L = V::L;
+inline void load_window(const typename V::T* row, const Window& win, typename V::R& lo,
+                        typename V::R& hi) {
+  constexpr int L = V::N;
   const typename V::T* w = row + win.base;
   if (win.avail == 2 * L) {
-    lo = V::load(w);
-    hi = V::load(w + L);
+    lo = V::loadu(w);
+    hi = V::loadu(w + L);
   } else if (win.avail > L) {
-    lo = V::load(w);
+    lo = V::loadu(w);
     hi = V::load_n(w + L, win.avail - L);
   } else {
     lo = V::load_n(w, win.avail);
@@ -568,7 +327,7 @@ inline void load_window(const typename V::T* row, const Window& win, typename V:
 
 template <class T>
 constexpr int64_t tap_block_bytes() {
-  if constexpr (Simd<T>::type::L > 1) return sizeof(TapBlock<typename Simd<T>::type>);
+  if constexpr (Tune::blocks) return sizeof(TapBlock<sv::Vec<T>>);
   return 0;
 }
 
@@ -588,7 +347,7 @@ inline int64_t align64(int64_t n) { return (n + 63) & ~int64_t(63); }
 // Lays the scratch out at `base` (or only sizes it, base == nullptr); returns bytes.
 template <class T, int L>
 int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
-  const int64_t W = s.W, nblk = L > 1 ? W / L : 0;
+  const int64_t W = s.W, nblk = Tune::blocks ? W / L : 0;
   int64_t off = 0;
   auto take = [&](int64_t bytes) -> char* {
     char* p = base ? base + off : nullptr;
@@ -618,35 +377,31 @@ int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
 
 int64_t scratch_bytes(const Shape& s, int64_t elem_size, bool backward) {
   if (elem_size == 4) {
-    Scratch<float, Simd<float>::type::L> sc;
+    Scratch<float, sv::Vec<float>::N> sc;
     return carve(s, backward, nullptr, &sc);
   }
-  Scratch<double, Simd<double>::type::L> sc;
+  Scratch<double, sv::Vec<double>::N> sc;
   return carve(s, backward, nullptr, &sc);
 }
 
-// Outputs far larger than the caches are written with streaming stores: no read for
-// ownership of lines that are about to be overwritten whole (a third of the forward's
-// memory traffic). Smaller ones stay in cache for whatever reads them next.
-constexpr int64_t kStreamBytes = int64_t(16) << 20;
-
+// Outputs far larger than the caches are written with streaming stores where the
+// path's tuning says so (Tune::stream_bytes): no read for ownership of lines that are
+// about to be overwritten whole (a third of the forward's memory traffic). Smaller
+// ones stay in cache for whatever reads them next.
 template <class T, int L>
 inline bool streams(const Shape& s, const T* base) {
-  return s.B * s.C * s.H * s.W * int64_t(sizeof(T)) >= kStreamBytes && s.W % L == 0 &&
+  return s.B * s.C * s.H * s.W * int64_t(sizeof(T)) >= Tune::stream_bytes && s.W % L == 0 &&
          reinterpret_cast<uintptr_t>(base) % (L * sizeof(T)) == 0;
 }
 
-inline void fence_streams() {
-#if ES_WARP_SIMD
-  _mm_sfence();  // streaming stores are weakly ordered: publish them before returning
-#endif
-}
+// Streaming stores are weakly ordered: publish them before returning.
+inline void fence_streams() { sv::stream_fence(); }
 
 // The SIMD rows run block-outer, channel-inner: a block's indices and weights stay in
 // registers for all C channels, whose rows are H * W elements apart. The hardware
 // prefetcher cannot follow C interleaved streams, so each channel fetches its line
 // kAhead blocks ahead (into the next row, which follows in memory, near the row end).
-constexpr int64_t kAhead = 4;
+constexpr int64_t kAhead = Tune::ahead;
 
 template <class T>
 inline void prefetch_read(const T* base, int64_t at, int64_t size) {
@@ -666,39 +421,34 @@ struct Rows {
   bool first;        // the group starts at channel 0 (disparity-gradient sums start at 0)
 };
 
-// Channels are walked in groups of kGroup per block: the group's lines of one block
-// share an L1 set when the channel stride is a multiple of 4 KB (any W * H * 4 that is),
-// so a group must stay well within the 12 ways.
-#ifndef ES_WARP_GROUP
-#define ES_WARP_GROUP 4
-#endif
-constexpr int64_t kGroup = ES_WARP_GROUP;
+// Channels are walked in groups of kGroup per block (Tune::group).
+constexpr int64_t kGroup = Tune::group;
 
 template <class V, bool kFull, bool kStream>
 void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const typename V::T* F,
                    typename V::T* out, int64_t x) {
   using T = typename V::T;
-  constexpr int L = V::L;
-  const typename V::I r0 = blk.rel0, r1 = blk.rel1;
-  const typename V::V wa = V::load(blk.wa), wb = V::load(blk.wb);
+  constexpr int L = V::N;
+  const typename V::PI r0 = blk.rel0, r1 = blk.rel1;
+  const typename V::R wa = V::loadu(blk.wa), wb = V::loadu(blk.wb);
   const int64_t base = blk.win.base;
   for (int64_t c = 0; c < r.C; ++c) {
     const int64_t row = r.start + c * r.HW;
     prefetch_read(F, row + base + kAhead * L, r.size);
     if (!kStream) prefetch_write(out, row + x + kAhead * L, r.size);
-    typename V::V lo, hi;
+    typename V::R lo, hi;
     if (kFull) {
-      lo = V::load(F + row + base);
-      hi = V::load(F + row + base + L);
+      lo = V::loadu(F + row + base);
+      hi = V::loadu(F + row + base + L);
     } else {
       load_window<V>(F + row, blk.win, lo, hi);
     }
-    const typename V::V o = V::fmadd(wa, V::perm2(lo, r0, hi), V::mul(wb, V::perm2(lo, r1, hi)));
+    const typename V::R o = V::fmadd(wa, V::perm2(lo, r0, hi), V::mul(wb, V::perm2(lo, r1, hi)));
     T* dst = out + row + x;
     if (kStream) {
       V::stream(dst, o);
     } else {
-      V::store(dst, o);
+      V::storeu(dst, o);
     }
   }
 }
@@ -706,7 +456,7 @@ void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const t
 template <class V, bool kStream>
 void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
                       const TapBlock<V>* blocks, const typename V::T* F, typename V::T* out) {
-  constexpr int L = V::L;
+  constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   for (int64_t k = 0; k < nblk; ++k) {
     const TapBlock<V>& blk = blocks[k];
@@ -730,8 +480,8 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
 
 template <class T>
 void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
-  using V = typename Simd<T>::type;
-  constexpr int L = V::L;
+  using V = sv::Vec<T>;
+  constexpr int L = V::N;
   Scratch<T, L> sc;
   carve(s, false, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
@@ -739,7 +489,7 @@ void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin,
     const int64_t y = item % H, b = item / H;
     T* mask = p.mask ? p.mask + item * W : nullptr;
     const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
-    if constexpr (L > 1) {
+    if constexpr (Tune::blocks) {
       TapBlock<V>* blocks = static_cast<TapBlock<V>*>(sc.taps);
       plan_row_blocks<V>(s, p.disparity + item * W, sc.plan, mask, blocks);
       const bool nt = streams<T, L>(s, p.out);
@@ -768,20 +518,20 @@ template <class V>
 void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
                  const TapBlock<V>& blk, const typename V::T* F, const typename V::T* g,
                  typename V::T* gd, int64_t x) {
-  constexpr int L = V::L;
-  const typename V::I r0 = blk.rel0, r1 = blk.rel1;
-  const typename V::V ga = V::load(plan.ga + x), gb = V::load(plan.gb + x);
+  constexpr int L = V::N;
+  const typename V::PI r0 = blk.rel0, r1 = blk.rel1;
+  const typename V::R ga = V::loadu(plan.ga + x), gb = V::loadu(plan.gb + x);
   const int64_t base = blk.win.base;
-  typename V::V acc = r.first ? V::zero() : V::load(gd + x);
+  typename V::R acc = r.first ? V::zero() : V::loadu(gd + x);
   for (int64_t c = 0; c < r.C; ++c) {
     const int64_t row = r.start + c * r.HW;
     prefetch_read(F, row + base + kAhead * L, r.size);
-    typename V::V lo, hi;
+    typename V::R lo, hi;
     load_window<V>(F + row, blk.win, lo, hi);
-    const typename V::V slope = V::fmadd(ga, V::perm2(lo, r0, hi), V::mul(gb, V::perm2(lo, r1, hi)));
-    acc = V::fmadd(V::load(g + row + x), slope, acc);
+    const typename V::R slope = V::fmadd(ga, V::perm2(lo, r0, hi), V::mul(gb, V::perm2(lo, r1, hi)));
+    acc = V::fmadd(V::loadu(g + row + x), slope, acc);
   }
-  V::store(gd + x, acc);
+  V::storeu(gd + x, acc);
 }
 
 // The same sums for lanes [xb, xe) in scalar code (blocks whose taps do not fit, tail).
@@ -801,36 +551,36 @@ void slope_lanes(const Rows<T>& r, const Plan<T>& plan, const T* F, const T* g, 
 // Feature gradient of block k: N slots, each a masked permute of the g window.
 template <class V, int N, bool kStream>
 void gather_block(const Rows<typename V::T>& r, const Window& win,
-                  const Slot<V::L, typename V::T>* sl, const typename V::T* g,
+                  const Slot<V::N, typename V::T>* sl, const typename V::T* g,
                   typename V::T* gf, int64_t x) {
-  constexpr int L = V::L;
-  typename V::V w[N];
-  typename V::I idx[N];
-  uint32_t mask[N];
+  constexpr int L = V::N;
+  typename V::R w[N];
+  typename V::PI idx[N];
+  typename V::M mask[N];
   for (int j = 0; j < N; ++j) {
-    w[j] = V::load(sl[j].w);
-    idx[j] = V::idx(sl[j].idx);
-    mask[j] = sl[j].mask;
+    w[j] = V::loadu(sl[j].w);
+    idx[j] = V::perm_index(sl[j].idx);
+    mask[j] = V::bits(sl[j].mask);
   }
   for (int64_t c = 0; c < r.C; ++c) {
     const int64_t row = r.start + c * r.HW;
     prefetch_read(g, row + win.base + kAhead * L, r.size);
     if (!kStream) prefetch_write(gf, row + x + kAhead * L, r.size);
-    typename V::V lo, hi;
+    typename V::R lo, hi;
     load_window<V>(g + row, win, lo, hi);
-    typename V::V acc = V::mul(w[0], V::perm2z(mask[0], lo, idx[0], hi));
+    typename V::R acc = V::mul(w[0], V::perm2z(mask[0], lo, idx[0], hi));
     for (int j = 1; j < N; ++j) acc = V::fmadd(w[j], V::perm2z(mask[j], lo, idx[j], hi), acc);
     if (kStream) {
       V::stream(gf + row + x, acc);
     } else {
-      V::store(gf + row + x, acc);
+      V::storeu(gf + row + x, acc);
     }
   }
 }
 
 template <class V, bool kStream>
 void gather_block_n(const Rows<typename V::T>& r, const Window& win,
-                    const Slot<V::L, typename V::T>* sl, const typename V::T* g,
+                    const Slot<V::N, typename V::T>* sl, const typename V::T* g,
                     typename V::T* gf, int64_t x) {
   static_assert(kMaxSlots == 6, "one case per slot count");
   switch (win.n) {
@@ -844,10 +594,10 @@ void gather_block_n(const Rows<typename V::T>& r, const Window& win,
 }
 
 template <class V, bool kStream>
-void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T, V::L>& sc,
+void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T, V::N>& sc,
                        const Pointers<typename V::T>& p, typename V::T* gd) {
   using T = typename V::T;
-  constexpr int L = V::L;
+  constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
   for (int64_t k = 0; k < nblk; ++k) {
@@ -867,7 +617,7 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
         if (win.n < 0) {
           scatter_range(sc.csr, p.grad_out + row, gf + row, x, x + L);
         } else {
-          V::store(gf + row + x, V::zero());
+          V::storeu(gf + row + x, V::zero());
         }
       }
       if (win.n > 0) gather_block_n<V, kStream>(r, win, sc.slots + k * kMaxSlots, p.grad_out, gf, x);
@@ -882,8 +632,8 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
 
 template <class T>
 void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
-  using V = typename Simd<T>::type;
-  constexpr int L = V::L;
+  using V = sv::Vec<T>;
+  constexpr int L = V::N;
   Scratch<T, L> sc;
   carve(s, true, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
@@ -893,7 +643,7 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
     const T* disp = p.disparity + item * W;
     const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
     T* gd = need_d ? p.grad_disparity + item * W : nullptr;
-    if constexpr (L > 1) {
+    if constexpr (Tune::blocks) {
       plan_row_blocks<V>(s, disp, sc.plan, static_cast<T*>(nullptr),
                          static_cast<TapBlock<V>*>(sc.taps));
       if (need_f) {
@@ -925,12 +675,14 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
   fence_streams();
 }
 
-}  // namespace
-
-extern const Kernels kernels = {
+const Kernels table = {
     scratch_bytes, forward<float>, forward<double>, backward<float>, backward<double>,
 };
 
+}  // namespace
 }  // namespace ES_ISA_NS
+
+ES_DEFINE_KERNEL_TABLE(ES_ISA_NS::table)
+
 }  // namespace disparity_warp
 }  // namespace edgestereo

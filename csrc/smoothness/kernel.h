@@ -5,6 +5,8 @@
 
 #include <cstdint>
 
+#include "isa.h"
+
 namespace edgestereo {
 namespace smoothness {
 
@@ -57,9 +59,7 @@ struct Kernels {
   int64_t (*count_valid)(const uint8_t* valid, int64_t n);
 };
 
-extern const Kernels kernels_portable;
-extern const Kernels kernels_avx2;
-extern const Kernels kernels_avx512;
+ES_DECLARE_KERNEL_TABLES()
 
 }  // namespace smoothness
 }  // namespace edgestereo

@@ -1,6 +1,6 @@
-// The edge-aware smoothness algorithm, included once per ISA by kernel_<isa>.cpp
-// inside an ISA-specific namespace (ES_ISA_NS), after that file's `#pragma GCC
-// target` and with ES_SIMD_LEVEL set (0 portable, 1 AVX2, 2 AVX-512).
+// The edge-aware smoothness algorithm on the SIMD layer (csrc/simd/simd.h), compiled
+// once per path by csrc/simd/kernels_<isa>.cpp inside that path's namespace
+// (ES_ISA_NS). S is the path's sv::Vec<T>.
 //
 // Terms, for pixel p = (y, x) and its right (x-term) or lower (y-term) neighbour q:
 //   t = |d_q - d_p| * exp(-beta * |E_q - E_p|)
@@ -9,13 +9,8 @@
 //   dt/dd_q = -dt/dd_p = (g * w) * sgn(d_q - d_p)                 (w = exp(...))
 //   dt/dE_q = -dt/dE_p = (((g * |d_q - d_p|) * w) * -beta) * sgn(E_q - E_p)
 // (the multiplication order of torch's autograd on the reference).
-#if !defined(ES_ISA_NS) || !defined(ES_SIMD_LEVEL)
-#error "include through kernel_<isa>.cpp"
-#endif
-
-#include <cstdint>
-#if ES_SIMD_LEVEL > 0
-#include <immintrin.h>
+#ifndef ES_ISA_NS
+#error "include through csrc/simd/ops.h"
 #endif
 
 #include "smoothness/kernel.h"
@@ -25,31 +20,33 @@ namespace smoothness {
 namespace ES_ISA_NS {
 namespace {
 
-#include "smoothness/simd.h"
+namespace sv = ::edgestereo::simd::ES_ISA_NS;
+#include "smoothness/tuning.h"
+using Tune = Tuning<sv::kIsa>;
 
 // All lanes (Full) or the first n of them.
 template <class S, bool Full>
-inline typename S::V ld(const typename S::T* p, int64_t n) {
+inline typename S::R ld(const typename S::T* p, int64_t n) {
   if constexpr (Full) {
-    return S::load(p);
+    return S::loadu(p);
   } else {
-    return S::load(p, n);
+    return S::load_n(p, n);
   }
 }
 template <class S, bool Full>
-inline void st(typename S::T* p, typename S::V v, int64_t n) {
+inline void st(typename S::T* p, typename S::R v, int64_t n) {
   if constexpr (Full) {
-    S::store(p, v);
+    S::storeu(p, v);
   } else {
-    S::store(p, v, n);
+    S::store_n(p, v, n);
   }
 }
 
 // |d_q - d_p| * exp(-beta * |E_q - E_p|), as the reference computes it.
 template <class S>
-inline typename S::V term(typename S::V dp, typename S::V dq, typename S::V ep,
-                          typename S::V eq, typename S::V neg_beta) {
-  return S::mul(S::abs(S::sub(dq, dp)), vexp<S>(S::mul(S::abs(S::sub(eq, ep)), neg_beta)));
+inline typename S::R term(typename S::R dp, typename S::R dq, typename S::R ep,
+                          typename S::R eq, typename S::R neg_beta) {
+  return S::mul(S::abs(S::sub(dq, dp)), sv::exp<S>(S::mul(S::abs(S::sub(eq, ep)), neg_beta)));
 }
 
 // ---- forward -------------------------------------------------------------------
@@ -67,9 +64,9 @@ struct Row {
 // = N). Adds the per-pixel losses to `acc` (Reduce) or stores them to `out`.
 template <class S, bool Masked, bool Reduce, bool Full>
 inline void forward_step(const Row<typename S::T>& row, int64_t x, int64_t n, int64_t nx,
-                         typename S::V neg_beta, typename S::T* out, typename S::Acc& acc,
+                         typename S::R neg_beta, typename S::T* out, typename S::Acc& acc,
                          int64_t& count) {
-  using V = typename S::V;
+  using V = typename S::R;
   using M = typename S::M;
   const V dp = ld<S, Full>(row.d + x, n), ep = ld<S, Full>(row.e + x, n);
   V t = term<S>(dp, ld<S, Full>(row.d + x + 1, nx), ep, ld<S, Full>(row.e + x + 1, nx),
@@ -103,7 +100,7 @@ void forward(const Shape& s, const ForwardArgs<typename S::T>& a, int64_t begin,
   using T = typename S::T;
   constexpr int64_t N = S::N;
   const int64_t H = s.H, W = s.W, rows = s.B * s.H;
-  const typename S::V neg_beta = S::set1(a.neg_beta);
+  const typename S::R neg_beta = S::set1(a.neg_beta);
   for (int64_t item = begin; item < end; ++item) {
     const int64_t r0 = item * a.rows_per_item;
     const int64_t r1 = r0 + a.rows_per_item < rows ? r0 + a.rows_per_item : rows;
@@ -141,7 +138,7 @@ void forward_entry(const Shape& s, const ForwardArgs<T>& a, int64_t begin, int64
 // The fluxes of a row are computed once into small buffers, tile by tile of
 // columns; a block recomputes only the y-fluxes of the row above it.
 
-constexpr int64_t kTile = 512;  // columns per tile (a multiple of every N)
+constexpr int64_t kTile = Tune::tile;
 
 template <class T>
 struct Flux {
@@ -156,7 +153,7 @@ template <class S, bool Masked, bool PerPixel, bool Full, bool XTerms>
 inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, bool down,
                       int64_t x, int64_t n, int64_t nx, int64_t i, const Flux<typename S::T>& f) {
   using T = typename S::T;
-  using V = typename S::V;
+  using V = typename S::R;
   using M = typename S::M;
   const int64_t W = s.W, off = r * W + x;
   const bool need_d = a.grad_d != nullptr, need_e = a.grad_e != nullptr;
@@ -168,7 +165,7 @@ inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int6
   // One term: its two fluxes, zero where it does not exist.
   auto fluxes = [&](V dq, V eq, M ok, bool use_ok, T* out_d, T* out_e, int64_t len) {
     const V dd = S::sub(dq, dp), de = S::sub(eq, ep);
-    const V w = vexp<S>(S::mul(S::abs(de), nb));
+    const V w = sv::exp<S>(S::mul(S::abs(de), nb));
     if (need_d) {
       V gd = S::mul(S::mul(g, w), S::sgn(dd));
       if (use_ok) gd = S::select(ok, gd);
@@ -223,7 +220,7 @@ void flux_row(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, i
 template <class S, bool Full>
 inline void gather_step(typename S::T* grad, const typename S::T* fx, const typename S::T* fy_up,
                         const typename S::T* fy, int64_t i, int64_t n) {
-  const typename S::V v = S::sub(
+  const typename S::R v = S::sub(
       S::add(S::sub(ld<S, Full>(fx + i - 1, n), ld<S, Full>(fx + i, n)), ld<S, Full>(fy_up + i, n)),
       ld<S, Full>(fy + i, n));
   st<S, Full>(grad, v, n);
@@ -278,14 +275,16 @@ void backward_entry(const Shape& s, const BackwardArgs<T>& a, int64_t begin, int
   if (!masked && !per_pixel) backward<S, false, false>(s, a, begin, end);
 }
 
-}  // namespace
-
-extern const Kernels kernels = {
-    forward_entry<float, Simd<float>>,   forward_entry<double, Simd<double>>,
-    backward_entry<float, Simd<float>>,  backward_entry<double, Simd<double>>,
-    count_nonzero,
+const Kernels table = {
+    forward_entry<float, sv::Vec<float>>,   forward_entry<double, sv::Vec<double>>,
+    backward_entry<float, sv::Vec<float>>,  backward_entry<double, sv::Vec<double>>,
+    sv::count_nonzero,
 };
 
+}  // namespace
 }  // namespace ES_ISA_NS
+
+ES_DEFINE_KERNEL_TABLE(ES_ISA_NS::table)
+
 }  // namespace smoothness
 }  // namespace edgestereo

@@ -88,12 +88,10 @@ int64_t grain(int64_t pixels_per_thread, int64_t rows_per_item, int64_t W) {
   return g > 0 ? g : 1;
 }
 
-const Kernels& kernels() { return select_kernels(kernels_portable, kernels_avx2, kernels_avx512); }
-
 template <class T>
 at::Tensor forward_typed(const Shape& s, const at::Tensor& D, const at::Tensor& E,
                          const at::Tensor& valid, double beta, Reduction red) {
-  const Kernels& k = kernels();
+  const Kernels& k = kernels_for(active_isa());
   auto fwd = [&k](const Shape& sh, const ForwardArgs<T>& a, int64_t b, int64_t e) {
     if constexpr (sizeof(T) == 4) {
       k.forward_f32(sh, a, b, e);
@@ -151,7 +149,7 @@ template <class T>
 void backward_typed(const Shape& s, const at::Tensor& G, const at::Tensor& D, const at::Tensor& E,
                     const at::Tensor& valid, double beta, Reduction red, at::Tensor* grad_d,
                     at::Tensor* grad_e) {
-  const Kernels& k = kernels();
+  const Kernels& k = kernels_for(active_isa());
   BackwardArgs<T> a{D.const_data_ptr<T>(), E.const_data_ptr<T>(), bytes_of(valid), T(-beta),
                     backward_rows_per_item(s), nullptr, T(0),
                     grad_d ? grad_d->mutable_data_ptr<T>() : nullptr,

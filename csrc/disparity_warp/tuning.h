@@ -1,0 +1,41 @@
+// Tuning of the disparity-warp kernels per SIMD path (included by kernel_impl.h inside
+// the path's namespace). A path without its own entry gets the generic one.
+#pragma once
+
+template <::edgestereo::Isa>
+struct Tuning {
+  // Window blocks of N outputs (two window loads and two-source permutes per block
+  // and channel) where a block's taps fit; per-lane code elsewhere.
+  static constexpr bool blocks = true;
+  // The plan computed lane-parallel (plan_block) rather than per pixel.
+  static constexpr bool vector_plan = false;
+  // Channels per block visit (see kGroup), and how many blocks ahead each channel's
+  // lines are prefetched (kAhead).
+  static constexpr int64_t group = 4;
+  static constexpr int64_t ahead = 4;
+  // Outputs of at least this many bytes are written with streaming stores.
+  static constexpr int64_t stream_bytes = int64_t(16) << 20;
+};
+
+// The baseline ISA has no variable permute: scalar rows, channel by channel.
+template <>
+struct Tuning<::edgestereo::Isa::portable> {
+  static constexpr bool blocks = false;
+  static constexpr bool vector_plan = false;
+  static constexpr int64_t group = 1;
+  static constexpr int64_t ahead = 0;
+  static constexpr int64_t stream_bytes = int64_t(1) << 62;
+};
+
+// Measured on the Xeon (an earlier session): groups of 4 channels per block (their
+// lines of one block share an L1 set when the channel stride is a multiple of 4 KB,
+// so a group must stay well within the 12 ways), prefetch 4 blocks ahead, streaming
+// stores from 16 MB, and the lane-parallel plan.
+template <>
+struct Tuning<::edgestereo::Isa::avx512> {
+  static constexpr bool blocks = true;
+  static constexpr bool vector_plan = true;
+  static constexpr int64_t group = 4;
+  static constexpr int64_t ahead = 4;
+  static constexpr int64_t stream_bytes = int64_t(16) << 20;
+};
