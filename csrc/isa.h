@@ -17,10 +17,13 @@
 #define ES_ISA_AVX512 2
 
 // The paths this build compiles kernels for, each X(name) with Isa::name and
-// csrc/simd/<name>.h. Portable everywhere; the x86 paths on x86-64 only.
+// csrc/simd/<name>.h. Portable everywhere; the x86 paths (csrc/simd/kernels_avx2.cpp,
+// kernels_avx512.cpp) on x86-64 only: setup.py picks the kernel files per architecture.
 #if defined(__x86_64__) || defined(_M_X64)
+#define ES_ARCH_X86 1
 #define ES_COMPILED_ISAS(X) X(portable) X(avx2) X(avx512)
 #else
+#define ES_ARCH_X86 0
 #define ES_COMPILED_ISAS(X) X(portable)
 #endif
 

@@ -1,5 +1,5 @@
-// Plain C++ interface between the ATen entry point (correlation1d.cpp) and the
-// per-ISA kernel files (kernel_<isa>.cpp). Kernel files include no torch headers:
+// Plain C++ interface between the stable-ABI entry point (correlation1d.cpp) and the
+// per-path kernel files (csrc/simd/kernels_<isa>.cpp). Kernel files include no torch headers:
 // each is compiled for its own ISA, and inline torch code compiled for AVX-512 must
 // never be linked into the portable path.
 #pragma once

@@ -1,5 +1,5 @@
-// Plain C++ interface between the ATen entry point (disparity_warp.cpp) and the
-// per-ISA kernel files (kernel_<isa>.cpp), which include no torch headers.
+// Plain C++ interface between the stable-ABI entry point (disparity_warp.cpp) and the
+// per-path kernel files (csrc/simd/kernels_<isa>.cpp), which include no torch headers.
 #pragma once
 
 #include <cstdint>

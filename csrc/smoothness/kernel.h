@@ -1,5 +1,5 @@
-// Plain C++ interface between the ATen entry point (smoothness.cpp) and the per-ISA
-// kernel files (kernel_<isa>.cpp), which include no torch headers (see
+// Plain C++ interface between the stable-ABI entry point (smoothness.cpp) and the
+// per-path kernel files (csrc/simd/kernels_<isa>.cpp), which include no torch headers (see
 // csrc/correlation1d/kernel.h for why).
 #pragma once
 
