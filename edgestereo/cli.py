@@ -1,4 +1,4 @@
-"""The ``edgestereo`` command line: demo, train, evaluate, predict, bench."""
+"""The ``edgestereo`` command line: demo, train, evaluate, predict, bench, export."""
 from __future__ import annotations
 
 import argparse
@@ -14,6 +14,7 @@ COMMANDS = {
     "evaluate": ("edgestereo.evaluate", "metrics of a checkpoint over a dataset (table, JSON, CSV, pictures)"),
     "predict": ("edgestereo.predict", "disparity and edge maps for stereo pairs"),
     "bench": ("edgestereo.bench", "the op benchmark report (our kernels against the references)"),
+    "export": ("edgestereo.export", "the network as an ONNX file (standard operators only) or a torch.export program"),
 }
 
 
