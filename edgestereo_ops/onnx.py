@@ -148,16 +148,15 @@ def disparity_warp(features, disparity, padding_mode: str, return_mask: bool):
 def edge_aware_smoothness(disparity, edge, beta: float, mask, reduction: str):
     """Forward differences (Slice, Sub), |dd| exp(-beta |dE|) (Abs, Mul, Exp), each pixel's
     x- and y-term (Pad, Add), then ReduceSum in double and a division by N (B H W, or the
-    valid pixels), as the reference; with a mask, invalid differences are zeroed before
-    Abs/Exp and invalid terms after (Where)."""
+    valid pixels), as the reference; with a mask, a Where drops the terms that span an
+    invalid pixel (whatever it holds, NaN included: the reference also zeroes the
+    differences first, which only matters for its gradient)."""
     ddx, dex, ddy, dey = _diff(disparity, 3), _diff(edge, 3), _diff(disparity, 2), _diff(edge, 2)
     zero = op.CastLike(0.0, disparity)
     if mask is not None:
         valid = op.Not(op.Equal(mask, op.CastLike(0, mask)))
         vx = op.And(_shift(valid, 3, 1, _INT64_MAX), _shift(valid, 3, 0, -1))
         vy = op.And(_shift(valid, 2, 1, _INT64_MAX), _shift(valid, 2, 0, -1))
-        ddx, dex = op.Where(vx, ddx, zero), op.Where(vx, dex, zero)
-        ddy, dey = op.Where(vy, ddy, zero), op.Where(vy, dey, zero)
     neg_beta = op.CastLike(-float(beta), disparity)
     tx = op.Mul(op.Abs(ddx), op.Exp(op.Mul(neg_beta, op.Abs(dex))))
     ty = op.Mul(op.Abs(ddy), op.Exp(op.Mul(neg_beta, op.Abs(dey))))
