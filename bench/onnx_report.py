@@ -22,35 +22,24 @@ first, then onnxruntime, whose idle worker threads spin for a while after each r
 from __future__ import annotations
 
 import argparse
-import platform
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
+import onnxruntime as ort
 import torch
+from onnxscript import opset18 as op
 from torch import nn
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import median_ms  # noqa: E402
-
-import onnx_ir as ir  # noqa: E402
-import onnxruntime as ort  # noqa: E402
-from onnxscript import opset18 as op  # noqa: E402
-
-import edgestereo_ops  # noqa: E402
-import edgestereo_ops.onnx as eonnx  # noqa: E402
-from edgestereo.export import InferenceOutputs, example_inputs, export_model  # noqa: E402
-from edgestereo.model import EdgeStereo  # noqa: E402
+import edgestereo_ops
+import edgestereo_ops.onnx as eonnx
+from edgestereo.export import InferenceOutputs, example_inputs, export_model
+from edgestereo.model import EdgeStereo
+from edgestereo_ops.bench.timing import cpu_name, measure
 
 
-def cpu_model() -> str:
-    try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        return next(line.split(":", 1)[1].strip() for line in out.splitlines() if line.startswith("Model name"))
-    except (OSError, StopIteration):
-        return platform.processor() or "unknown"
+def median_ms(fn, reps: int) -> float:
+    return measure(fn, reps=reps, warmup=1, max_seconds=60.0).median_ms
 
 
 def session(path) -> ort.InferenceSession:
@@ -61,7 +50,7 @@ def session(path) -> ort.InferenceSession:
 
 
 def ort_ms(sess, feeds, reps):
-    return median_ms(lambda: sess.run(None, feeds), warmup=1, reps=reps)[0]
+    return median_ms(lambda: sess.run(None, feeds), reps)
 
 
 # --- the network -----------------------------------------------------------------------
@@ -80,7 +69,7 @@ def network_rows(which: str, size, folder: Path, reps: int) -> list[str]:
     wrapper = InferenceOutputs(model).eval()
     left, right = example_inputs(size, 1, seed=1)
     with torch.no_grad():
-        eager_ms = median_ms(lambda: wrapper(left, right), reps=reps)[0]
+        eager_ms = median_ms(lambda: wrapper(left, right), reps)
         eager = wrapper(left, right)
         wrapper64 = InferenceOutputs(build())
         wrapper64.model.load_state_dict(model.state_dict())
@@ -137,7 +126,7 @@ def measure_op(module, inputs, path, reps, table=None):
                       external_data=False, custom_translation_table=table or eonnx.translation_table())
     with torch.no_grad():
         native = module(*inputs)
-        native_ms = median_ms(lambda: module(*inputs), reps=reps)[0]
+        native_ms = median_ms(lambda: module(*inputs), reps)
     sess = session(path)
     feeds = {n: t.numpy() for n, t in zip(names, inputs)}
     onnx_ms = ort_ms(sess, feeds, reps)
@@ -216,7 +205,7 @@ def main(argv=None) -> int:
     if args.export_only:
         network_rows(args.model, size, folder, reps=1)
         return 0
-    print(f"CPU: {cpu_model()}; {torch.get_num_threads()} threads (torch and onnxruntime); torch "
+    print(f"CPU: {cpu_name()}; {torch.get_num_threads()} threads (torch and onnxruntime); torch "
           f"{torch.__version__}, onnxruntime {ort.__version__}; SIMD path {edgestereo_ops.cpu_capability()}\n")
     if args.only in (None, "network"):
         print("| network | eager native ms | onnxruntime ms | ratio | outputs |\n|---|---|---|---|---|")

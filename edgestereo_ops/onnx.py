@@ -173,7 +173,7 @@ def edge_aware_smoothness(disparity, edge, beta: float, mask, reduction: str):
     return op.CastLike(total, disparity)
 
 
-# op name in torch.ops.edgestereo_ops -> its translation
+# op name (edgestereo_ops.registry) -> its translation
 TRANSLATIONS = {
     "correlation1d": correlation1d,
     "disparity_warp": disparity_warp,
@@ -182,11 +182,15 @@ TRANSLATIONS = {
 
 
 def translation_table() -> dict:
-    """``{torch.ops.edgestereo_ops.<op>.default: translation}``, the
-    ``custom_translation_table`` argument of ``torch.onnx.export``."""
-    from . import _lib  # noqa: F401  (loads the ops)
+    """``{torch.ops.edgestereo_ops.<op>.default: translation}`` for every op of the
+    registry: the ``custom_translation_table`` argument of ``torch.onnx.export``."""
+    from .registry import OPS
 
-    return {getattr(torch.ops.edgestereo_ops, name).default: fn for name, fn in TRANSLATIONS.items()}
+    missing = sorted(set(OPS) - set(TRANSLATIONS))
+    if missing:
+        raise NotImplementedError(f"edgestereo_ops.onnx: no ONNX translation of {missing}; "
+                                  "each op of the registry needs one in edgestereo_ops/onnx.py")
+    return {getattr(torch.ops.edgestereo_ops, name).default: TRANSLATIONS[name] for name in OPS}
 
 
 def export_onnx(model: torch.nn.Module, args: tuple, path: "str | os.PathLike", *,

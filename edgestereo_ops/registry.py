@@ -4,8 +4,9 @@ the tests read. Nothing else lists the ops.
 Adding an op ``foo``: its kernel folder ``csrc/foo/`` and schema lines in
 ``csrc/registration.cpp``; ``edgestereo_ops/foo.py`` (public function, module, fake
 kernels, autograd); its reference function in ``reference.py``; its benchmark section
-``edgestereo_ops/bench/foo.py``; ``tests/test_foo.py`` and its oracle and cases in
-``tests/op_cases.py``; and one entry in :data:`OPS` below.
+``edgestereo_ops/bench/foo.py``; its ONNX translation in ``edgestereo_ops/onnx.py``;
+``tests/test_foo.py`` and its oracle and cases in ``tests/op_cases.py``; and one entry
+in :data:`OPS` below.
 """
 from __future__ import annotations
 

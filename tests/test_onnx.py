@@ -16,9 +16,11 @@ pytest.importorskip("onnxscript")
 ort = pytest.importorskip("onnxruntime")
 
 import edgestereo_ops  # noqa: E402
-from edgestereo_ops.onnx import TRANSLATIONS, export_onnx  # noqa: E402
+from edgestereo_ops.onnx import TRANSLATIONS, export_onnx, translation_table  # noqa: E402
+from edgestereo_ops.registry import OPS  # noqa: E402
 
 from conftest import TOLERANCES  # noqa: E402
+from op_cases import CASES  # noqa: E402
 from export_toy import ThreeOps, toy_inputs  # noqa: E402
 
 DTYPES = (torch.float32, torch.float64)
@@ -67,7 +69,7 @@ def assert_matches(got, want, **tolerance):
     assert torch.equal(torch.isinf(got), torch.isinf(want))
     assert torch.equal(got[torch.isinf(got)], want[torch.isinf(want)])
     finite = torch.isfinite(want)
-    torch.testing.assert_close(got[finite], want[finite], **(tolerance or TOLERANCES[want.dtype]))
+    torch.testing.assert_close(got[finite], want[finite], **(tolerance or TOLERANCES["op"][want.dtype]))
 
 
 def check_calls(cases, path):
@@ -86,10 +88,28 @@ def check_calls(cases, path):
 
 def test_every_op_has_a_translation():
     edgestereo_ops.cpu_capability()  # the library is loaded
-    ops = {s.name.split("::")[1] for s in torch._C._jit_get_all_schemas()
-           if s.name.startswith("edgestereo_ops::") and any(str(a.type) == "Tensor" for a in s.arguments)
-           and not s.name.endswith("_backward")}
-    assert ops == set(TRANSLATIONS)
+    schemas = {s.name.split("::")[1] for s in torch._C._jit_get_all_schemas()
+               if s.name.startswith("edgestereo_ops::") and any(str(a.type) == "Tensor" for a in s.arguments)
+               and not s.name.endswith("_backward")}
+    assert schemas == set(OPS) == set(TRANSLATIONS)
+    assert len(translation_table()) == len(OPS)
+
+
+def test_registry_cases(tmp_path):
+    """Every op's case of the registry-driven tests (tests/op_cases.py), float64, in one graph."""
+    cases = []
+    for name in OPS:
+        case = CASES[name](torch.float64)
+        where = [i for i, a in enumerate(case.args) if isinstance(a, torch.Tensor)]
+
+        def call(*tensors, case=case, where=where, fn=OPS[name].function):  # the graph's inputs as the tensors
+            args = list(case.args)
+            for i, t in zip(where, tensors):
+                args[i] = t
+            return fn(*args)
+
+        cases.append(([(call, tuple(range(len(where))), ())], [case.args[i] for i in where]))
+    check_calls(cases, tmp_path / "registry_cases.onnx")
 
 
 def correlation_cases(dtype):
