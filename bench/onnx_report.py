@@ -15,9 +15,15 @@ onnxruntime, median ms):
   widths and a dense per-row product, ONNX GridSample for the warp), time and error.
 
 Exports take tens of seconds and are not timed: with ``--dir`` the ONNX files (and the
-network's weights) are kept and reused, so that a timing run under
-``/work/bin/cpu-exclusive`` can follow an export run under ``cpu-shared``. Timings: eager
-first, then onnxruntime, whose idle worker threads spin for a while after each run.
+network's weights) are kept and reused (delete them after changing a translation), so
+the exports can run first (``--export-only``, under ``/work/bin/cpu-shared``) and the
+timing run after (under ``/work/bin/cpu-exclusive``)::
+
+    cpu-shared python bench/onnx_report.py --dir /tmp/onnx_report --variants --export-only
+    cpu-exclusive python bench/onnx_report.py --dir /tmp/onnx_report --variants
+
+Timings: eager first, then onnxruntime, whose idle worker threads spin for a while after
+each run.
 """
 from __future__ import annotations
 
@@ -66,6 +72,8 @@ def network_rows(which: str, size, folder: Path, reps: int) -> list[str]:
     else:
         export_model(model, size, onnx_path=path)
         torch.save(model.state_dict(), weights)
+    if reps == 0:
+        return []
     wrapper = InferenceOutputs(model).eval()
     left, right = example_inputs(size, 1, seed=1)
     with torch.no_grad():
@@ -121,9 +129,13 @@ def op_cases(size):
 
 
 def measure_op(module, inputs, path, reps, table=None):
+    """(native ms, onnxruntime ms, max abs difference); exports to `path` unless it exists."""
     names = [f"in{i}" for i in range(len(inputs))]
-    torch.onnx.export(module.eval(), inputs, str(path), dynamo=True, verbose=False, input_names=names,
-                      external_data=False, custom_translation_table=table or eonnx.translation_table())
+    if not path.exists():
+        torch.onnx.export(module.eval(), inputs, str(path), dynamo=True, verbose=False, input_names=names,
+                          external_data=False, custom_translation_table=table or eonnx.translation_table())
+    if reps == 0:
+        return None
     with torch.no_grad():
         native = module(*inputs)
         native_ms = median_ms(lambda: module(*inputs), reps)
@@ -137,7 +149,10 @@ def measure_op(module, inputs, path, reps, table=None):
 def op_rows(size, folder: Path, reps: int) -> list[str]:
     rows = []
     for i, (name, fn, inputs, args) in enumerate(op_cases(size)):
-        native_ms, onnx_ms, err = measure_op(Call(fn, *args), inputs, folder / f"op{i}.onnx", reps)
+        measured = measure_op(Call(fn, *args), inputs, folder / f"op{i}_{size[0]}x{size[1]}.onnx", reps)
+        if measured is None:
+            continue
+        native_ms, onnx_ms, err = measured
         rows.append(f"| {name} | {native_ms:,.2f} | {onnx_ms:,.2f} | {onnx_ms / native_ms:.1f}x | {err:.2g} |")
     return rows
 
@@ -171,21 +186,24 @@ def warp_gridsample(features, disparity, padding_mode: str, return_mask: bool):
 def variant_rows(size, folder: Path, reps: int) -> list[str]:
     cases = op_cases(size)
     rows = []
-    for name, fn, inputs, args in cases[:2]:
-        for tile in (16, 32, 64, 128, None):
-            width = inputs[0].shape[3]
-            eonnx._TILE = width if tile is None else tile
+    tag = f"{size[0]}x{size[1]}"
+    for i, (name, fn, inputs, args) in enumerate(cases[:2]):
+        width = inputs[0].shape[3]
+        for tile in (16, 32, 64, 128, width):
+            default, eonnx._TILE = eonnx._TILE, tile
             try:
-                _, onnx_ms, err = measure_op(Call(fn, *args), inputs, folder / "variant.onnx", reps)
+                measured = measure_op(Call(fn, *args), inputs, folder / f"corr{i}_tile{tile}_{tag}.onnx", reps)
             finally:
-                eonnx._TILE = 32
-            label = f"one tile (dense row product, T = W = {width})" if tile is None else f"tiles of T = {tile}"
-            rows.append(f"| {name}: {label} | {onnx_ms:,.2f} | {err:.2g} |")
+                eonnx._TILE = default
+            if measured:
+                label = f"one tile (dense row product, T = W = {width})" if tile == width else f"tiles of T = {tile}"
+                rows.append(f"| {name}: {label} | {measured[1]:,.2f} | {measured[2]:.2g} |")
     name, fn, inputs, args = cases[2]
     for label, translation in (("gather (ours)", eonnx.disparity_warp), ("GridSample", warp_gridsample)):
         table = {**eonnx.translation_table(), torch.ops.edgestereo_ops.disparity_warp.default: translation}
-        _, onnx_ms, err = measure_op(Call(fn, *args), inputs, folder / "variant.onnx", reps, table)
-        rows.append(f"| {name}: {label} | {onnx_ms:,.2f} | {err:.2g} |")
+        measured = measure_op(Call(fn, *args), inputs, folder / f"warp_{label[:6].strip()}_{tag}.onnx", reps, table)
+        if measured:
+            rows.append(f"| {name}: {label} | {measured[1]:,.2f} | {measured[2]:.2g} |")
     return rows
 
 
@@ -202,8 +220,11 @@ def main(argv=None) -> int:
     folder = Path(args.dir or tempfile.mkdtemp(prefix="onnx_report_"))
     folder.mkdir(parents=True, exist_ok=True)
     size = tuple(args.size)
-    if args.export_only:
-        network_rows(args.model, size, folder, reps=1)
+    if args.export_only:  # every file the timing run needs, nothing timed
+        network_rows(args.model, size, folder, reps=0)
+        op_rows(size, folder, reps=0)
+        if args.variants:
+            variant_rows(size, folder, reps=0)
         return 0
     print(f"CPU: {cpu_name()}; {torch.get_num_threads()} threads (torch and onnxruntime); torch "
           f"{torch.__version__}, onnxruntime {ort.__version__}; SIMD path {edgestereo_ops.cpu_capability()}\n")
