@@ -21,8 +21,10 @@ from torch import nn
 
 # What `--check` (and the tests) accept between onnxruntime and the eager float32 model:
 # the disparity within 1e-4 of its largest magnitude (1 px at least), the edge
-# probabilities within 1e-3. Measured: 5e-6 relative (full RP_4, 272x480), i.e. float32's
-# own rounding (eager float32 against float64 differs as much); README "Export and ONNX".
+# probabilities within 1e-3. Measured on the full RP_4 network at 272x480 (random
+# weights, bench/onnx_report.py): disparity 4.8e-6 of its largest magnitude, edge 1.8e-4,
+# as far as eager float32 itself is from float64 (4.7e-6, 1.9e-4): other convolution
+# kernels, the same float32 rounding. README "Export and ONNX".
 DISPARITY_RTOL = 1e-4
 EDGE_ATOL = 1e-3
 

@@ -38,8 +38,11 @@ __all__ = ["translation_table", "export_onnx", "MIN_OPSET"]
 MIN_OPSET = 18  # the opset the translations are written in (torch's own ONNX library's)
 _INT64_MAX = 2**63 - 1
 # Output columns per correlation MatMul tile. Per tile, T x (T + span) channel sums give
-# T x D outputs: a small T wastes less, a large one makes bigger products. Measured
-# with onnxruntime (bench/onnx_report.py): 32 and 64 within noise of each other.
+# T x D outputs: a small T computes fewer unused sums, a large one makes bigger products.
+# onnxruntime, full network's sizes at 272x480, T = 16 / 32 / 64 / 128 / the whole row:
+# main 70.5 / 64.1 / 68.7 / 68.3 / 64.6 ms, residual 44.1 / 41.4 / 44.1 / 56.3 / 67.4 ms
+# (bench/onnx_report.py --variants, AMD EPYC, 2 threads); the whole row also needs
+# H x W x W sums in memory at once (2 GB for the residual one at 544x960).
 _TILE = 32
 
 
@@ -116,8 +119,9 @@ def disparity_warp(features, disparity, padding_mode: str, return_mask: bool):
     [0, W - 1] for "border"); a non-finite xs is parked at -2 and any finite one clipped
     to [-2, W + 1], where it samples the same taps (none off the row), so no value becomes
     an index outside the row; then out = (1 - w) F[x0] + w F[x0 + 1] with GatherElements,
-    each tap weighted 0 when off the row. GridSample would normalise x to [-1, 1] and back
-    in float32 (4e-4 off at W = 960), and at W = 1 its "zeros" mode samples at 0."""
+    each tap weighted 0 when off the row. ONNX GridSample normalises x to [-1, 1] and back
+    in float32 (2.1e-4 off at W = 480, and 3x slower in onnxruntime: bench/onnx_report.py
+    --variants), and at W = 1 its "zeros" mode samples at 0 whatever the position."""
     x = op.CastLike(_arange(features, 3), features)  # [W]
     width = op.CastLike(op.Shape(features, start=3, end=4), features)
     last = op.Squeeze(op.Sub(width, op.CastLike(1.0, features)))
