@@ -1,7 +1,7 @@
 """pytest-benchmark: the EdgeStereo model on the native and reference op backends.
 
     pytest bench/bench_model.py --benchmark-columns=median,iqr,rounds
-Same workloads as report_model.py (the tiny preset's training step at 256 x 512, the full
+Same workloads as report_model.py (the tiny and small presets' training step at 256 x 512, the full
 RP_4 forward at 272 x 480); the thread count goes into every record (extra_info).
 """
 from __future__ import annotations
@@ -22,15 +22,16 @@ def _skip_native(impl):
         pytest.skip(f"native edgestereo_ops not importable: {why}")
 
 
+@pytest.mark.parametrize("preset", ["tiny", "small"])
 @pytest.mark.parametrize("impl", IMPLS)
-def test_train_step_tiny_256x512(benchmark, impl):
+def test_train_step_256x512(benchmark, impl, preset):
     _skip_native(impl)
     torch.manual_seed(0)
-    model = EdgeStereo.tiny(ops=impl).train()
+    model = getattr(EdgeStereo, preset)(ops=impl).train()
     left, right = torch.rand(1, 3, 256, 512), torch.rand(1, 3, 256, 512)
     gt = torch.rand(1, 1, 256, 512) * 64
     edge_gt = (torch.rand(1, 1, 128, 256) > 0.9).float()
-    benchmark.group = "model train step tiny 256x512"
+    benchmark.group = f"model train step {preset} 256x512"
     benchmark.extra_info["threads"] = torch.get_num_threads()
     benchmark.pedantic(lambda: train_step(model, left, right, gt, edge_gt),
                        rounds=5, warmup_rounds=1)

@@ -2,7 +2,8 @@
 
 Rows (float32, batch 1, the process's thread count):
 
-- one training step (forward + loss + backward) of the tiny preset at 256 x 512; the loss
+- one training step (forward + loss + backward) of the tiny and the small preset (the
+  shipped weights' model) at 256 x 512; the loss
   is the paper's: L1 at every scale, edge-aware smoothness at every scale (our third
   op), and the edge branch's binary cross-entropy;
 - one forward (eval mode, no grad) of the full RP_4 model at 272 x 480 and 544 x 960.
@@ -101,20 +102,21 @@ def run(machine: dict, quick: bool = False) -> list[dict]:
     # or a missing op) the section still reports the reference.
     impls = ("reference", "native") if native_available(MODEL_OPS)[0] else ("reference",)
 
-    # -- training step, tiny preset ---------------------------------------------------
+    # -- training step, tiny and small presets (small: the shipped weights' model) -----------
     h, w = (128, 256) if quick else (256, 512)
-    model = EdgeStereo.tiny(ops="reference").train()
     left, right = torch.rand(1, 3, h, w), torch.rand(1, 3, h, w)
     gt = torch.rand(1, 1, h, w) * 64
     edge_gt = (torch.rand(1, 1, -(-h // 2), -(-w // 2)) > 0.9).float()
-    times = {}
-    for impl in impls:
-        model.set_ops(impl)
-        fn = lambda: train_step(model, left, right, gt, edge_gt)  # noqa: E731
-        times[impl] = median_ms(fn, warmup=2, reps=3 if quick else 7)
-        rows.append(_row("model train step (tiny, fwd+bwd)", f"{h}x{w}", impl, *times[impl],
-                         machine, ops_share(fn),
-                         ref_ms=times["reference"][0] if impl == "native" else None))
+    for preset in ("tiny", "small"):
+        model = getattr(EdgeStereo, preset)(ops="reference").train()
+        times = {}
+        for impl in impls:
+            model.set_ops(impl)
+            fn = lambda: train_step(model, left, right, gt, edge_gt)  # noqa: E731
+            times[impl] = median_ms(fn, warmup=2, reps=3 if quick else 7)
+            rows.append(_row(f"model train step ({preset}, fwd+bwd)", f"{h}x{w}", impl, *times[impl],
+                             machine, ops_share(fn),
+                             ref_ms=times["reference"][0] if impl == "native" else None))
 
     # -- forward, full RP_4 ---------------------------------------------------------------
     model = EdgeStereo(pyramid="RP_4", ops="reference").eval()

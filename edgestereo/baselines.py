@@ -33,3 +33,34 @@ def winner_take_all(left: torch.Tensor, right: torch.Tensor, max_disp: int, ops:
     volume = corr(patch_features(left), patch_features(right), max_disp)  # [B, D, H, W], d = 0..max_disp
     # Where x - d leaves the image the volume is 0; a real match scores higher.
     return volume.argmax(dim=1, keepdim=True).to(left.dtype)
+
+
+def normalised_pixels(image: torch.Tensor, window: int = 9) -> torch.Tensor:
+    """``Tensor[B, 3, H, W]`` -> the same, each pixel's colour minus its ``window`` x ``window``
+    local mean, divided by the local standard deviation (per channel): the mean-removed,
+    contrast-normalised pixels whose products summed over a window give zero-mean normalised
+    cross-correlation."""
+    pad = window // 2
+    pool = lambda x: F.avg_pool2d(F.pad(x, (pad,) * 4, mode="replicate"), window, stride=1)  # noqa: E731
+    mean = pool(image)
+    std = (pool(image * image) - mean * mean).clamp(min=0).sqrt()
+    return (image - mean) / (std + 1e-2)  # 1e-2: flat regions stay near 0 instead of amplifying noise
+
+
+def winner_take_all_box(left: torch.Tensor, right: torch.Tensor, max_disp: int, window: int = 9,
+                        ops: str = "native") -> torch.Tensor:
+    """Disparity ``Tensor[B, 1, H, W]``: argmax_d of the ``correlation1d`` volume of
+    :func:`normalised_pixels`, aggregated over a ``window`` x ``window`` box.
+
+    The classic local method with box aggregation: no learning, no smoothing, no
+    left-right check. Displacements ``0..max_disp``; where ``x - d`` leaves the image the
+    volume is 0 (a real match scores higher).
+    """
+    import edgestereo_ops
+    from edgestereo_ops import reference
+
+    corr = edgestereo_ops.correlation1d if ops == "native" else reference.correlation1d
+    volume = corr(normalised_pixels(left, window), normalised_pixels(right, window), max_disp)
+    pad = window // 2
+    volume = F.avg_pool2d(F.pad(volume, (pad,) * 4, mode="replicate"), window, stride=1)
+    return volume.argmax(dim=1, keepdim=True).to(left.dtype)

@@ -10,7 +10,7 @@ key or a value of the wrong type is an error naming the key.
 Sections (see ``configs/paper.yaml`` for every key with a comment):
 
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
-- ``model``: ``preset`` ("full" or "tiny") and overrides of its keyword arguments
+- ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
   (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``; ``null`` = the preset's);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
@@ -97,7 +97,7 @@ DEFAULTS: dict = {
 
 # Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
-MODEL_PRESETS = ("full", "tiny")
+MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
 
 
@@ -313,11 +313,11 @@ def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
 
 def model_config(config: dict) -> dict:
     """The :class:`~edgestereo.model.EdgeStereo` keyword arguments (without ``ops``) of ``config``."""
-    from .model import EdgeStereo, tiny_config  # the model is imported only when needed
+    from .model import PRESETS, EdgeStereo, preset_config  # the model is imported only when needed
 
     m = config["model"]
-    if m["preset"] == "tiny":
-        kwargs = tiny_config()
+    if m["preset"] in PRESETS:
+        kwargs = preset_config(m["preset"])
     else:
         import inspect
 

@@ -158,22 +158,22 @@ def resolve_ops(ops) -> OpsBackend:
 def _dataset_classes():
     from . import data
 
-    return {"synthetic": data.SyntheticStereo, "flyingthings3d": data.FlyingThings3D,
+    return {"synthetic": data.SyntheticStereo, "layered": data.LayeredStereo, "flyingthings3d": data.FlyingThings3D,
             "kitti": data.KITTIStereo, "middlebury": data.Middlebury, "edge": data.EdgeDataset}
 
 
 def build_dataset(spec: dict, key: str) -> Dataset:
     """The dataset of config section ``key`` (``data.stereo``, ``data.edge``, ``data.val``).
 
-    ``name: synthetic`` in ``data.edge`` is the edge view of those synthetic scenes.
+    ``name: synthetic`` (or ``layered``) in ``data.edge`` is the edge view of those synthetic scenes.
     """
     classes = _dataset_classes()
     kwargs = dict(spec)
     name = kwargs.pop("name")
     if name not in classes:
         raise ConfigError(f"{key}.name: expected one of {sorted(classes)}, got {name!r}")
-    if key == "data.edge" and name not in ("edge", "synthetic"):
-        raise ConfigError(f"{key}.name: stage 1 needs an edge dataset ('edge' or 'synthetic'), got {name!r}")
+    if key == "data.edge" and name not in ("edge", "synthetic", "layered"):
+        raise ConfigError(f"{key}.name: stage 1 needs an edge dataset ('edge', 'synthetic' or 'layered'), got {name!r}")
     if key != "data.edge" and name == "edge":
         raise ConfigError(f"{key}.name: 'edge' has no stereo pairs; use a stereo dataset")
     if "root" in kwargs and kwargs["root"] is None:
@@ -186,7 +186,7 @@ def build_dataset(spec: dict, key: str) -> Dataset:
         ds = classes[name](**kwargs)
     except (TypeError, ValueError, FileNotFoundError) as e:
         raise ConfigError(f"{key} ({name}): {e}") from None
-    return ds.edge_view() if key == "data.edge" and name == "synthetic" else ds
+    return ds.edge_view() if key == "data.edge" and name in ("synthetic", "layered") else ds
 
 
 class StageBatches(Sampler):

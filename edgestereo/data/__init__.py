@@ -1,10 +1,11 @@
-"""Data: file formats, benchmark datasets, the synthetic scene generator, augmentation.
+"""Data: file formats, benchmark datasets, the synthetic scene generators, augmentation.
 
 Every dataset yields the sample dicts described in :mod:`edgestereo.data.base`.
 """
 from .augment import AugmentedDataset, StereoAugment
 from .base import FileStereoDataset, StereoRecord
 from .edges import EdgeDataset
+from .layered import LayeredStereo, make_layered_scene
 from .kitti import KITTI2012_VAL_INDICES, KITTIStereo
 from .middlebury import Middlebury, read_middlebury_disparity
 from .pfm import read_pfm, write_pfm
@@ -30,6 +31,8 @@ __all__ = [
     "EdgeDataset",
     "KITTI2012_VAL_INDICES",
     "KITTIStereo",
+    "LayeredStereo",
+    "make_layered_scene",
     "Middlebury",
     "read_middlebury_disparity",
     "read_pfm",

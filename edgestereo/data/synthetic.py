@@ -322,15 +322,19 @@ class SyntheticStereo(Dataset):
     """``length`` synthetic stereo samples (see :mod:`edgestereo.data.base` for the keys).
 
     Item ``i`` is the scene of seed ``(seed, i)``: the same at every access, in every worker
-    process. Extra keyword arguments go to :func:`make_scene`.
+    process. Extra keyword arguments go to :func:`make_scene` (``generate``: subclasses render
+    other scenes with the same dataset machinery, e.g. :class:`~edgestereo.data.layered.LayeredStereo`).
     """
+
+    generate = staticmethod(make_scene)
+    prefix = "synthetic"
 
     def __init__(self, length: int, height: int = 128, width: int = 256, seed: int = 0, **scene_kwargs):
         if isinstance(length, bool) or not isinstance(length, int) or length < 1:
             raise ValueError(f"length: expected an int >= 1, got {length!r}")
         self.length, self.height, self.width, self.seed = length, height, width, int(seed)
         self.scene_kwargs = scene_kwargs
-        make_scene(8, 8, 0, **scene_kwargs)  # reject bad keyword arguments now, not in a worker
+        self.generate(8, 8, 0, **scene_kwargs)  # reject bad keyword arguments now, not in a worker
 
     def __len__(self) -> int:
         return self.length
@@ -338,11 +342,11 @@ class SyntheticStereo(Dataset):
     def scene(self, index: int) -> dict:
         if not 0 <= index < self.length:
             raise IndexError(f"index: expected 0 <= index < {self.length}, got {index}")
-        return make_scene(self.height, self.width, [self.seed, index], **self.scene_kwargs)
+        return self.generate(self.height, self.width, [self.seed, index], **self.scene_kwargs)
 
     def __getitem__(self, index: int) -> dict:
         sample = _scene_tensors(self.scene(index))
-        sample["name"] = f"synthetic/{self.seed}/{index}"
+        sample["name"] = f"{self.prefix}/{self.seed}/{index}"
         return sample
 
     def edge_view(self) -> "SyntheticEdges":
@@ -364,5 +368,5 @@ class SyntheticEdges(Dataset):
         return {
             "image": torch.from_numpy(np.ascontiguousarray(scene["left"].transpose(2, 0, 1))),
             "edge": map_to_tensor(scene["edge"]),
-            "name": f"synthetic/{self.stereo.seed}/{index}",
+            "name": f"{self.stereo.prefix}/{self.stereo.seed}/{index}",
         }

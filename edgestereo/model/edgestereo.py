@@ -48,13 +48,33 @@ PAD_MULTIPLE = 8  # the encoder's coarsest resolution, 1/8
 # ResNet stage, the correlation range of the paper. Every layer of the full model is there.
 TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 1, 1, 1))
 
+# The preset of the shipped weights (edgestereo/weights/): a network that trains through the
+# three stages in about an hour on 2 CPU cores. A quarter of the channels, a second
+# bottleneck in res4 (the deepest full-width stage: +10 % parameters, +4 % step time measured),
+# displacements 0..48 at 1/2 resolution, i.e. disparities up to 96 px at full resolution.
+# 1,555,088 parameters; one training step at 256 x 512 in the benchmark report.
+SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1))
+PRESETS = {"tiny": TINY, "small": SMALL}
+
+
+def preset_config(name: str, **overrides) -> dict:
+    """The keyword arguments of preset ``name`` (:data:`PRESETS`: "tiny", "small"), with ``overrides``."""
+    if name not in PRESETS:
+        raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
+    unknown = set(overrides) - set(PRESETS[name]) - {"ops"}
+    if unknown:
+        raise TypeError(f"{name}_config: unknown argument(s) {sorted(unknown)}")
+    return {**PRESETS[name], **overrides}
+
 
 def tiny_config(**overrides) -> dict:
     """The keyword arguments of the ``tiny`` preset (see :data:`TINY`), with ``overrides``."""
-    unknown = set(overrides) - set(TINY) - {"ops"}
-    if unknown:
-        raise TypeError(f"tiny_config: unknown argument(s) {sorted(unknown)}")
-    return {**TINY, **overrides}
+    return preset_config("tiny", **overrides)
+
+
+def small_config(**overrides) -> dict:
+    """The keyword arguments of the ``small`` preset (see :data:`SMALL`), with ``overrides``."""
+    return preset_config("small", **overrides)
 
 
 class Stem(nn.Module):
@@ -160,6 +180,11 @@ class EdgeStereo(nn.Module):
     def tiny(cls, **overrides) -> "EdgeStereo":
         """The ``tiny`` preset (:data:`TINY`: RP_4, width 1/8, one bottleneck per stage)."""
         return cls(**tiny_config(**overrides))
+
+    @classmethod
+    def small(cls, **overrides) -> "EdgeStereo":
+        """The ``small`` preset (:data:`SMALL`: RP_4, width 1/4, displacements 0..48), the shipped weights' model."""
+        return cls(**small_config(**overrides))
 
     def _init_weights(self):
         for m in self.modules():

@@ -1,0 +1,69 @@
+# The shipped weights (edgestereo/weights/small_layered.pt): the small preset on layered
+# natural-texture scenes, all three stages in about an hour on 2 CPU cores (iteration counts,
+# not wall-clock caps: the result does not depend on how loaded the machine is). Keys not
+# listed are the paper defaults of configs/paper.yaml; choices that are not the paper's are
+# marked [ours]; the measurements behind them are in docs/training_small.md.
+#
+#   edgestereo train --config small_layered -o runs/small      (needs the textures extra: scikit-image)
+
+seed: 0
+
+model:
+  preset: small                   # width 1/4, blocks (1, 1, 2, 1), RP_4, displacements 0..48 at 1/2 = 96 px
+
+data:
+  stereo:                         # stages 2 and 3: seeded scenes generated on the fly (edgestereo.data.LayeredStereo)
+    name: layered
+    length: 200000                # more than the run draws: no scene is seen twice
+    height: 128
+    width: 256
+    seed: 1
+    disparity_range: [0.5, 96.0]  # the preset's whole range (96 px at full resolution)
+    textures: natural             # scikit-image photographs; an error without them (not a silent fallback)
+  edge:                           # stage 1: the same generator's left images and object edges
+    name: layered
+    length: 200000
+    height: 128
+    width: 256
+    seed: 1
+    disparity_range: [0.5, 96.0]
+    textures: natural
+  val:                            # held out: another seed
+    name: layered
+    length: 32
+    height: 128
+    width: 256
+    seed: 2
+    disparity_range: [0.5, 96.0]
+    textures: natural
+  crop: [128, 256]                # the whole scene (scenes are generated at the training size)
+  scale_range: null               # no rescaling (it would also rescale disparities past the preset's range)
+  workers: 0                      # [ours] measured: a worker process on 2 cores slows the step it overlaps
+
+stage1:
+  iterations: 300
+  batch_size: 8
+  lr: 0.01
+stage2:
+  iterations: 2400
+  batch_size: 8
+  optimizer: adamw                # [ours] as tiny_synthetic (docs/training_tiny.md): SGD lets the narrow heads die
+  lr: 0.002                       # [ours]
+  freeze_stem: false              # [ours] the stem is not ImageNet-pretrained here
+  clip_grad_norm: 10.0            # [ours] a safety net against the rare huge step of a fresh head
+stage3:
+  iterations: 600
+  batch_size: 8
+  optimizer: adamw                # [ours]
+  lr: 0.0005                      # [ours]
+  freeze_stem: false              # [ours]
+
+train:
+  log_every: 50
+  checkpoint_every: 200
+  zero_init_residual: true        # [ours] each residual step starts as the identity
+  constant_init_coarse: true      # [ours] the coarse head starts as the constant prediction
+
+val:
+  batch_size: 8
+  edge_thresholds: 33

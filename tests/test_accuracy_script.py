@@ -1,0 +1,79 @@
+"""bench/shipped_accuracy.py (the README's accuracy figures) and the packaged real pairs it reads."""
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from edgestereo.checkpoint import save_checkpoint
+from edgestereo.config import load_config
+from edgestereo.data import packaged
+from edgestereo.model import EdgeStereo
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script():
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        spec = importlib.util.spec_from_file_location("shipped_accuracy", ROOT / "bench" / "shipped_accuracy.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+    finally:
+        sys.path.pop(0)
+
+
+@pytest.fixture(scope="module")
+def tiny_checkpoint(tmp_path_factory):
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(max_disp=24)
+    cfg = load_config("small_layered", ["data.val.height=32", "data.val.width=64", "data.val.textures=procedural"])
+    path = tmp_path_factory.mktemp("acc") / "ckpt.pt"
+    save_checkpoint(path, {"config": model.config, "model": model.state_dict(), "train_config": cfg})
+    return path
+
+
+def test_script_reports_every_method_on_the_same_pixels(tiny_checkpoint, tmp_path, capsys):
+    mod = _script()
+    assert mod.main(["--checkpoint", str(tiny_checkpoint), "--synthetic-pairs", "2", "-o", str(tmp_path)]) == 0
+    info = json.loads((tmp_path / "metrics.json").read_text())
+    res = info["results"]
+    assert set(res) == {"synthetic (val scenes, 128x256)", "synthetic 256x512 (seed 3)"}
+    for r in res.values():
+        counts = {r[m]["count"] for m in mod.METHODS}
+        assert len(counts) == 1 and counts.pop() > 0  # every method scored on the same pixels
+    out = capsys.readouterr().out
+    assert "| synthetic (val scenes, 128x256) | 2 |" in out and "WTA 9x9 box" in out
+
+
+def test_evaluate_pairs_scores_a_perfect_prediction_as_zero():
+    mod = _script()
+
+    class Oracle(torch.nn.Module):
+        def forward(self, left, right):
+            return {"disparity": torch.full_like(left[:, :1], 5.0), "edge": None}
+
+    pair = {"left": np.zeros((16, 24, 3), np.uint8), "right": np.zeros((16, 24, 3), np.uint8),
+            "disparity": np.full((16, 24), 5.0, np.float32), "valid": np.ones((16, 24), bool)}
+    r = mod.evaluate_pairs(Oracle(), [pair])
+    assert r["network"]["epe"] == 0 and r["constant (per-image median)"]["epe"] == 0
+    assert r["pairs"] == 1
+
+
+def test_packaged_pairs_say_what_to_install(monkeypatch):
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
+    with pytest.raises(ImportError, match="pip install --no-deps stereodemo"):
+        packaged.oakd_pairs()
+
+
+@pytest.mark.skipif(importlib.util.find_spec("stereodemo") is None, reason="stereodemo (data only) not installed")
+def test_oakd_pairs_are_real_rectified_pairs():
+    pairs = packaged.oakd_pairs()
+    assert len(pairs) == 12
+    p = pairs[0]
+    assert p["left"].shape == p["right"].shape == (480, 640, 3) and p["left"].dtype == np.uint8
+    assert "disparity" not in p
