@@ -41,19 +41,23 @@ data:
   workers: 0                      # [ours] measured: a worker process on 2 cores slows the step it overlaps
 
 stage1:
-  iterations: 300
+  iterations: 150
   batch_size: 8
   lr: 0.01
 stage2:
-  iterations: 2400
+  iterations: 1300
   batch_size: 8
+  crop: [96, 192]                 # [ours] size curriculum: stage 2 on 96 x 192 crops (cheaper steps), stage 3 on
+                                  # whole 128 x 256 scenes; at equal compute it matched whole scenes in EPE and
+                                  # beat them in >3px (docs/training_small.md)
   optimizer: adamw                # [ours] as tiny_synthetic (docs/training_tiny.md): SGD lets the narrow heads die
   lr: 0.002                       # [ours]
   freeze_stem: false              # [ours] the stem is not ImageNet-pretrained here
   clip_grad_norm: 10.0            # [ours] a safety net against the rare huge step of a fresh head
 stage3:
-  iterations: 600
+  iterations: 400
   batch_size: 8
+  crop: [128, 256]
   optimizer: adamw                # [ours]
   lr: 0.0005                      # [ours]
   freeze_stem: false              # [ours]
