@@ -45,7 +45,7 @@ stage1:
   batch_size: 8
   lr: 0.01
 stage2:
-  iterations: 1300
+  iterations: 1100
   batch_size: 8
   crop: [96, 192]                 # [ours] size curriculum: stage 2 on 96 x 192 crops (cheaper steps), stage 3 on
                                   # whole 128 x 256 scenes; at equal compute it matched whole scenes in EPE and
@@ -55,7 +55,7 @@ stage2:
   freeze_stem: false              # [ours] the stem is not ImageNet-pretrained here
   clip_grad_norm: 10.0            # [ours] a safety net against the rare huge step of a fresh head
 stage3:
-  iterations: 400
+  iterations: 350
   batch_size: 8
   crop: [128, 256]
   optimizer: adamw                # [ours]
