@@ -1,10 +1,12 @@
 # The shipped weights (edgestereo/weights/small_layered.pt): the small preset on layered
-# natural-texture scenes, all three stages in about an hour on 2 CPU cores (iteration counts,
-# not wall-clock caps: the result does not depend on how loaded the machine is). Keys not
+# natural-texture scenes, all three stages in about 20 minutes of an idle 2-core CPU (measured
+# step times; the shipped run took longer on the shared machine, see docs/training_small.md).
+# Iteration counts, not wall-clock caps: the result does not depend on how loaded the machine is. Keys not
 # listed are the paper defaults of configs/paper.yaml; choices that are not the paper's are
 # marked [ours]; the measurements behind them are in docs/training_small.md.
 #
-#   edgestereo train --config small_layered -o runs/small      (needs the textures extra: scikit-image)
+#   OMP_WAIT_POLICY=PASSIVE edgestereo train --config small_layered -o runs/small_layered
+#   (needs the textures extra, scikit-image; PASSIVE: see docs/training_small.md, it changes no result)
 
 seed: 0
 
@@ -42,11 +44,11 @@ data:
 
 stage1:
   iterations: 150
-  batch_size: 8
+  batch_size: 4                   # [ours] batch 4 (the paper: 16): twice the iterations for the same compute
   lr: 0.01
 stage2:
   iterations: 1100
-  batch_size: 8
+  batch_size: 4                   # [ours] as stage 1
   crop: [96, 192]                 # [ours] size curriculum: stage 2 on 96 x 192 crops (cheaper steps), stage 3 on
                                   # whole 128 x 256 scenes; at equal compute it matched whole scenes in EPE and
                                   # beat them in >3px (docs/training_small.md)
@@ -55,8 +57,8 @@ stage2:
   freeze_stem: false              # [ours] the stem is not ImageNet-pretrained here
   clip_grad_norm: 10.0            # [ours] a safety net against the rare huge step of a fresh head
 stage3:
-  iterations: 350
-  batch_size: 8
+  iterations: 300
+  batch_size: 4                   # [ours] as stage 1
   crop: [128, 256]
   optimizer: adamw                # [ours]
   lr: 0.0005                      # [ours]
