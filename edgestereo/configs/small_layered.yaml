@@ -1,6 +1,7 @@
 # The shipped weights (edgestereo/weights/small_layered.pt): the small preset on layered
-# natural-texture scenes, all three stages in about 20 minutes of an idle 2-core CPU (measured
-# step times; the shipped run took longer on the shared machine, see docs/training_small.md).
+# natural-texture scenes, all three stages in about 10 minutes of an idle 2-core CPU (from the
+# measured step times) and about 45 minutes on the development machine shared by five developers
+# (the shipped run: docs/training_small.md).
 # Iteration counts, not wall-clock caps: the result does not depend on how loaded the machine is. Keys not
 # listed are the paper defaults of configs/paper.yaml; choices that are not the paper's are
 # marked [ours]; the measurements behind them are in docs/training_small.md.
@@ -40,14 +41,15 @@ data:
     textures: natural
   crop: [128, 256]                # the whole scene (scenes are generated at the training size)
   scale_range: null               # no rescaling (it would also rescale disparities past the preset's range)
-  workers: 0                      # [ours] measured: a worker process on 2 cores slows the step it overlaps
+  workers: 1                      # [ours] scene generation overlaps the step; changes no result (data is a
+                                  # function of the index); on the shared machine it sped the run up
 
 stage1:
-  iterations: 150
+  iterations: 100
   batch_size: 4                   # [ours] batch 4 (the paper: 16): twice the iterations for the same compute
   lr: 0.01
 stage2:
-  iterations: 1100
+  iterations: 550
   batch_size: 4                   # [ours] as stage 1
   crop: [96, 192]                 # [ours] size curriculum: stage 2 on 96 x 192 crops (cheaper steps), stage 3 on
                                   # whole 128 x 256 scenes; at equal compute it matched whole scenes in EPE and
@@ -57,7 +59,7 @@ stage2:
   freeze_stem: false              # [ours] the stem is not ImageNet-pretrained here
   clip_grad_norm: 10.0            # [ours] a safety net against the rare huge step of a fresh head
 stage3:
-  iterations: 300
+  iterations: 120
   batch_size: 4                   # [ours] as stage 1
   crop: [128, 256]
   optimizer: adamw                # [ours]
