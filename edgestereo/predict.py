@@ -18,7 +18,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("right", nargs="?", help="right image, or a folder of right images (same file names)")
     p.add_argument("--list", dest="pair_list", help="a text file of 'LEFT RIGHT' lines (instead of LEFT RIGHT)")
     p.add_argument("-o", "--output", default="predictions", help="output folder (default: %(default)s)")
-    p.add_argument("--checkpoint", help="a checkpoint written by `edgestereo train` or `edgestereo demo`")
+    p.add_argument("--checkpoint", help="a checkpoint written by `edgestereo train` or `edgestereo demo` "
+                                        "(default: the weights shipped in the package)")
     p.add_argument("--ops", choices=("native", "reference"), default="native",
                    help="op backend: our CPU kernels or the pure-torch references (default: %(default)s)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
@@ -99,17 +100,29 @@ def write_outputs(folder: Path, name: str, result: dict, max_disp: float) -> lis
     return written
 
 
+def _shipped_checkpoint() -> str:
+    """The shipped weights (when no --checkpoint is given), said on stderr."""
+    import sys
+
+    from .pretrained import default_checkpoint, default_checkpoint_info
+
+    try:
+        path = default_checkpoint()
+    except FileNotFoundError as exc:
+        raise SystemExit(f"predict: no --checkpoint given and {exc}") from None
+    about = default_checkpoint_info().get("summary", "")
+    print(f"predict: no --checkpoint given: using the shipped weights {path}" + (f" ({about})" if about else ""),
+          file=sys.stderr)
+    return str(path)
+
+
 def run(args) -> int:
     from tqdm import tqdm
 
     from .data import read_image
 
     if not args.checkpoint:
-        raise SystemExit(
-            "predict: --checkpoint is required; there are no built-in weights and a randomly initialised "
-            "network would only print noise. Get one with `edgestereo demo` (writes demo_output/checkpoint.pt "
-            "in a few minutes) or `edgestereo train`."
-        )
+        args.checkpoint = _shipped_checkpoint()
     if args.threads:
         torch.set_num_threads(args.threads)
     pairs = find_pairs(args.left, args.right, args.pair_list)

@@ -41,3 +41,38 @@ def load_model(checkpoint: "str | os.PathLike | None" = None, ops: str = "native
 
     model, _ = _load(os.fspath(default_checkpoint() if checkpoint is None else checkpoint), ops)
     return model
+
+
+def export_weights(run_dir, name: str = DEFAULT_WEIGHTS, weights_dir=None, **info) -> Path:
+    """Writes ``<weights_dir>/<name>.pt`` from a training run's ``checkpoint.pt``: the model
+    configuration, the weights and the training config, without the optimizer state (a few MB),
+    and ``<name>.json`` with ``info`` plus the run's validation figures (``summary.json``).
+
+    ``python -m edgestereo.pretrained RUN_DIR [key=value ...]`` does the same from a shell.
+    """
+    from .checkpoint import load_checkpoint, save_checkpoint
+
+    run_dir = Path(run_dir)
+    state = load_checkpoint(run_dir / "checkpoint.pt")
+    if not state.get("stage_done") or state.get("stage") != 3:
+        raise ValueError(f"{run_dir}: the run has not finished its three stages (at stage {state.get('stage')})")
+    out = Path(weights_dir) if weights_dir is not None else WEIGHTS_DIR
+    path = save_checkpoint(out / f"{name}.pt", {"config": state["config"], "model": state["model"],
+                                                "train_config": state["train_config"]})
+    summary = json.loads((run_dir / "summary.json").read_text()) if (run_dir / "summary.json").is_file() else {}
+    validation = {str(k): {m: v.get(m) for m in ("val_epe", "val_d3", "val_bad1", "const_epe", "edge_ods",
+                                                    "edge_ois", "iterations", "seconds") if m in v}
+                  for k, v in summary.get("stages", {}).items()}
+    (out / f"{name}.json").write_text(json.dumps({**info, "validation": validation,
+                                                  "wall_seconds": summary.get("wall_seconds")}, indent=1) + "\n")
+    return path
+
+
+if __name__ == "__main__":
+    import sys
+
+    args = sys.argv[1:]
+    if not args:
+        sys.exit("usage: python -m edgestereo.pretrained RUN_DIR [key=value ...]")
+    extra = dict(a.split("=", 1) for a in args[1:])
+    print(export_weights(args[0], **extra))

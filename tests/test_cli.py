@@ -104,8 +104,6 @@ def test_predict_errors(demo_dir, pair_files, tmp_path):
     left_dir, right_dir = pair_files
     ckpt = str(demo_dir / "checkpoint.pt")
     left = str(left_dir / "scene0.png")
-    with pytest.raises(SystemExit, match="--checkpoint is required"):
-        main(["predict", left, left, "-o", str(tmp_path)])
     small = tmp_path / "small.png"
     write_image(small, np.zeros((20, 30, 3), np.uint8))
     with pytest.raises(SystemExit, match="a stereo pair must have one size"):
