@@ -16,9 +16,9 @@ Sets:
 Methods, on the same pixels (every pixel with ground truth): the network; the constant
 prediction (the median ground-truth disparity *of each image*: an oracle constant, generous to
 the baseline); winner-take-all on the raw ``correlation1d`` volume of 5 x 5 normalised RGB
-patches (:func:`edgestereo.baselines.winner_take_all`, as the demo); winner-take-all on the
+patches (:func:`edgestereo.untrained.winner_take_all`, as the demo); winner-take-all on the
 ``correlation1d`` volume of mean-removed, contrast-normalised pixels aggregated over a 9 x 9 box
-(:func:`edgestereo.baselines.winner_take_all_box`). Both winner-take-alls search d = 0..96, the
+(:func:`edgestereo.untrained.winner_take_all_box`). Both winner-take-alls search d = 0..96, the
 preset's range. Prints a markdown table and writes ``metrics.json``.
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from edgestereo.baselines import winner_take_all, winner_take_all_box
+from edgestereo.untrained import winner_take_all, winner_take_all_box
 from edgestereo.data.base import image_to_tensor
 from edgestereo.metrics import DisparityMetrics
 

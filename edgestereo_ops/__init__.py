@@ -2,19 +2,14 @@
 
 Each op is a dispatcher op (``torch.ops.edgestereo_ops.*``) with a hand-written CPU
 kernel, a fake kernel for ``torch.compile``/``torch.export`` and an autograd formula;
-on other devices the public functions fall back to the pure-torch references in
+on other devices, and where the compiled library does not load (see
+:func:`native_error`), the public functions fall back to the pure-torch references in
 :mod:`edgestereo_ops.reference`.
 """
-from . import reference
-from ._lib import (
-    best_cpu_capability,
-    cpu_capability,
-    empty_output_cache,
-    force_cpu_capability,
-    output_cache_info,
-    set_cpu_capability,
-    set_output_cache_limit,
-)
+from . import reference, registry
+from . import _lib
+from ._lib import *  # noqa: F401,F403  (its __all__: loading, SIMD path, output cache)
+from ._module import OpModule
 from .correlation import Correlation1d, correlation1d
 from .smoothness import EdgeAwareSmoothnessLoss, edge_aware_smoothness
 from .warp import DisparityWarp, disparity_warp
@@ -28,12 +23,7 @@ __all__ = [
     "DisparityWarp",
     "edge_aware_smoothness",
     "EdgeAwareSmoothnessLoss",
-    "cpu_capability",
-    "best_cpu_capability",
-    "set_cpu_capability",
-    "force_cpu_capability",
-    "output_cache_info",
-    "empty_output_cache",
-    "set_output_cache_limit",
+    "OpModule",
     "reference",
-]
+    "registry",
+] + _lib.__all__

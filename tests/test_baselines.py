@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from edgestereo.baselines import normalised_pixels, winner_take_all, winner_take_all_box
+from edgestereo.untrained import normalised_pixels, winner_take_all, winner_take_all_box
 from edgestereo.data import make_scene
 
 

@@ -6,8 +6,7 @@ demo's preset, ``EdgeStereo.small()`` for the shipped weights' one. The design c
 :mod:`edgestereo.model.edgestereo`; ``python -m edgestereo.model --params`` prints the
 parameter count.
 """
-from .backend import OpsBackend, get_backend, native_available
 from .edgestereo import PRESETS, PYRAMIDS, SMALL, TINY, EdgeStereo, count_parameters, preset_config, small_config, tiny_config
 
-__all__ = ["EdgeStereo", "OpsBackend", "PRESETS", "PYRAMIDS", "SMALL", "TINY", "count_parameters", "get_backend",
-           "native_available", "preset_config", "small_config", "tiny_config"]
+__all__ = ["EdgeStereo", "PRESETS", "PYRAMIDS", "SMALL", "TINY", "count_parameters", "preset_config", "small_config",
+           "tiny_config"]
