@@ -165,7 +165,7 @@ def test_natural_bank_excludes_the_held_out_pair():
     assert len(TextureBank("procedural")) > 4
 
 
-@pytest.mark.skipif(not natural_available(), reason="scikit-image (the textures extra) is not installed")
+@pytest.mark.skipif(not natural_available(), reason="scikit-image (the train extra) is not installed")
 def test_natural_textures_come_from_the_photographs():
     bank = TextureBank("natural")
     assert bank.source == "natural" and len(bank) == len(NATURAL_IMAGES)
