@@ -3,7 +3,8 @@ model section: EdgeStereo on the native and the reference op backends.
 
 Model rows (float32, batch 1, the process's thread count):
 
-- one training step (forward + loss + backward) of the tiny preset at 256 x 512; the loss
+- one training step (forward + loss + backward) of the tiny and the small preset (the
+  shipped weights' model) at 256 x 512; the loss
   is the paper's: L1 at every scale, edge-aware smoothness at every scale (our third
   op), and the edge branch's binary cross-entropy;
 - one forward (eval mode, no grad) of the full RP_4 model at 272 x 480 and 544 x 960.
@@ -110,16 +111,17 @@ def run_model(machine: dict, quick: bool = False) -> list[dict]:
     torch.manual_seed(0)
     rows = []
     h, w = QUICK_TRAIN_SIZE if quick else TRAIN_SIZE
-    model = EdgeStereo.tiny(ops="reference").train()
     inputs = train_inputs(h, w)
-    times = {}
-    for impl in ("reference", "native"):
-        model.set_ops(impl)
-        fn = lambda: train_step(model, *inputs)  # noqa: E731
-        times[impl] = measure(fn, warmup=2, reps=3 if quick else 7)
-        rows.append(row("model train step (tiny, fwd+bwd)", f"{h}x{w}", impl, times[impl], machine,
-                        ops_share=ops_share(fn),
-                        ref_ms=times["reference"].median_ms if impl == "native" else None))
+    for preset in ("tiny", "small"):  # small: the shipped weights' model
+        model = getattr(EdgeStereo, preset)(ops="reference").train()
+        times = {}
+        for impl in ("reference", "native"):
+            model.set_ops(impl)
+            fn = lambda: train_step(model, *inputs)  # noqa: E731
+            times[impl] = measure(fn, warmup=2, reps=3 if quick else 7)
+            rows.append(row(f"model train step ({preset}, fwd+bwd)", f"{h}x{w}", impl, times[impl], machine,
+                            ops_share=ops_share(fn),
+                            ref_ms=times["reference"].median_ms if impl == "native" else None))
     model = EdgeStereo(pyramid="RP_4", ops="reference").eval()
     for h, w in QUICK_FORWARD_SIZES if quick else FORWARD_SIZES:
         left, right = torch.rand(1, 3, h, w), torch.rand(1, 3, h, w)
