@@ -9,8 +9,10 @@ Each message names the argument and says what was expected and what was given.
 from __future__ import annotations
 
 import torch
+from torch.autograd import forward_ad
 
-FLOAT_DTYPES = (torch.float32, torch.float64)
+from ._precision import DTYPES, NATIVE_DTYPES, dtype_names
+
 BACKENDS = ("native", "reference")
 PADDING_MODES = ("zeros", "border")
 REDUCTIONS = ("mean", "sum", "none")
@@ -26,8 +28,10 @@ def check_backend(ops) -> str:
 # --- building blocks ------------------------------------------------------------------
 
 
-def check_tensor(name: str, t, ndim: int | tuple[int, ...], layout: str) -> None:
-    """A floating tensor (float32/float64) with `ndim` dimensions (`layout` names them)."""
+def check_tensor(name: str, t, ndim: int | tuple[int, ...], layout: str, dtypes=DTYPES) -> None:
+    """A floating tensor of one of ``dtypes`` (the public functions and references take
+    the four floating types; the dispatcher ops, :data:`NATIVE_DTYPES`) with `ndim`
+    dimensions (`layout` names them)."""
     if not isinstance(t, torch.Tensor):
         raise TypeError(f"{name}: expected a torch.Tensor, got {type(t).__name__}")
     ndims = (ndim,) if isinstance(ndim, int) else ndim
@@ -36,8 +40,8 @@ def check_tensor(name: str, t, ndim: int | tuple[int, ...], layout: str) -> None
             f"{name}: expected a {' or '.join(f'{n}-D' for n in ndims)} tensor {layout}, "
             f"got shape {tuple(t.shape)}"
         )
-    if t.dtype not in FLOAT_DTYPES:
-        raise TypeError(f"{name}: expected dtype float32 or float64, got {t.dtype}")
+    if t.dtype not in dtypes:
+        raise TypeError(f"{name}: expected dtype {dtype_names(dtypes)}, got {t.dtype}")
 
 
 def check_same(name_a: str, a: torch.Tensor, name_b: str, b: torch.Tensor, shape: bool = True) -> None:
@@ -50,6 +54,21 @@ def check_same(name_a: str, a: torch.Tensor, name_b: str, b: torch.Tensor, shape
         raise ValueError(
             f"{name_b}: expected the shape of {name_a} {tuple(a.shape)}, got {tuple(b.shape)}"
         )
+
+
+def check_no_forward_ad(op: str, *tensors) -> None:
+    """The native ops have no forward-mode formula, and a dispatcher op without one drops
+    the tangent silently: an input carrying one is an error instead. (The references,
+    plain torch, support forward mode.)"""
+    if forward_ad._current_level < 0:  # no dual level entered: one global read
+        return
+    for t in tensors:
+        if isinstance(t, torch.Tensor) and forward_ad.unpack_dual(t).tangent is not None:
+            raise RuntimeError(
+                f"{op}: forward AD (torch.func.jvp, jacfwd, hessian, dual tensors) is not "
+                f"implemented by the native op; use reverse mode (backward, torch.func.vjp, "
+                f"jacrev) or ops='reference'"
+            )
 
 
 def check_int(name: str, v, minimum: int | None = None) -> int:
@@ -83,9 +102,11 @@ def check_correlation_params(max_disp, min_disp, stride, groups) -> None:
         raise ValueError(f"max_disp: expected max_disp >= min_disp ({min_disp}), got {max_disp}")
 
 
-def check_correlation_args(left, right, max_disp, min_disp, stride, groups) -> None:
-    check_tensor("left", left, 4, "[B, C, H, W]")
-    check_tensor("right", right, 4, "[B, C, H, W]")
+def check_correlation_args(left, right, max_disp, min_disp, stride, groups, op: bool = False) -> None:
+    """``op=True``: the dispatcher op's form (its kernels' dtypes only)."""
+    dtypes = NATIVE_DTYPES["correlation1d"] if op else DTYPES
+    check_tensor("left", left, 4, "[B, C, H, W]", dtypes)
+    check_tensor("right", right, 4, "[B, C, H, W]", dtypes)
     check_same("left", left, "right", right)
     check_correlation_params(max_disp, min_disp, stride, groups)
     channels = left.shape[1]
@@ -104,8 +125,8 @@ def correlation_shape(left, max_disp, min_disp, stride, groups) -> tuple:
 
 
 def check_correlation_backward_args(grad_output, left, right, max_disp, min_disp, stride, groups) -> None:
-    check_correlation_args(left, right, max_disp, min_disp, stride, groups)
-    check_tensor("grad_output", grad_output, 5, "[B, G, D, H, W]")
+    check_correlation_args(left, right, max_disp, min_disp, stride, groups, op=True)
+    check_tensor("grad_output", grad_output, 5, "[B, G, D, H, W]", NATIVE_DTYPES["correlation1d"])
     check_same("left", left, "grad_output", grad_output, shape=False)
     expected = correlation_shape(left, max_disp, min_disp, stride, groups)
     if tuple(grad_output.shape) != expected:
@@ -124,11 +145,12 @@ def check_padding_mode(padding_mode) -> str:
 def check_warp_args(features, disparity, padding_mode, op: bool = False) -> torch.Tensor:
     """Returns the disparity as [B, 1, H, W]. The public function also accepts a [B, H, W]
     disparity; the dispatcher op (``op=True``) takes [B, 1, H, W] only."""
-    check_tensor("features", features, 4, "[B, C, H, W]")
+    dtypes = NATIVE_DTYPES["disparity_warp"] if op else DTYPES
+    check_tensor("features", features, 4, "[B, C, H, W]", dtypes)
     if op:
-        check_tensor("disparity", disparity, 4, "[B, 1, H, W]")
+        check_tensor("disparity", disparity, 4, "[B, 1, H, W]", dtypes)
     else:
-        check_tensor("disparity", disparity, (3, 4), "[B, 1, H, W] or [B, H, W]")
+        check_tensor("disparity", disparity, (3, 4), "[B, 1, H, W] or [B, H, W]", dtypes)
     if disparity.dim() == 3:
         disparity = disparity.unsqueeze(1)
     check_same("features", features, "disparity", disparity, shape=False)
@@ -148,7 +170,7 @@ def check_warp_args(features, disparity, padding_mode, op: bool = False) -> torc
 
 def check_warp_backward_args(grad_output, features, disparity, padding_mode) -> None:
     check_warp_args(features, disparity, padding_mode, op=True)
-    check_tensor("grad_output", grad_output, 4, "[B, C, H, W]")
+    check_tensor("grad_output", grad_output, 4, "[B, C, H, W]", NATIVE_DTYPES["disparity_warp"])
     check_same("features", features, "grad_output", grad_output)
 
 
@@ -169,13 +191,15 @@ def check_reduction(reduction) -> str:
     return reduction
 
 
-def check_smoothness_args(disparity, edge, beta, mask, reduction) -> None:
-    check_tensor("disparity", disparity, 4, "[B, 1, H, W]")
+def check_smoothness_args(disparity, edge, beta, mask, reduction, op: bool = False) -> None:
+    """``op=True``: the dispatcher op's form (its kernels' dtypes only)."""
+    dtypes = NATIVE_DTYPES["edge_aware_smoothness"] if op else DTYPES
+    check_tensor("disparity", disparity, 4, "[B, 1, H, W]", dtypes)
     if disparity.shape[1] != 1:
         raise ValueError(
             f"disparity: expected one channel [B, 1, H, W], got shape {tuple(disparity.shape)}"
         )
-    check_tensor("edge", edge, 4, "[B, 1, H, W]")
+    check_tensor("edge", edge, 4, "[B, 1, H, W]", dtypes)
     check_same("disparity", disparity, "edge", edge)
     check_beta(beta)
     check_reduction(reduction)
@@ -196,7 +220,7 @@ def check_smoothness_args(disparity, edge, beta, mask, reduction) -> None:
 
 
 def check_smoothness_backward_args(grad_output, disparity, edge, beta, mask, reduction) -> None:
-    check_smoothness_args(disparity, edge, beta, mask, reduction)
+    check_smoothness_args(disparity, edge, beta, mask, reduction, op=True)
     if not isinstance(grad_output, torch.Tensor):
         raise TypeError(f"grad_output: expected a torch.Tensor, got {type(grad_output).__name__}")
     check_same("disparity", disparity, "grad_output", grad_output, shape=False)

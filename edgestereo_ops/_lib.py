@@ -117,6 +117,16 @@ def register_autograd(op: str, backward, setup_context) -> None:
         torch.library.register_autograd(f"edgestereo_ops::{op}", backward, setup_context=setup_context)
 
 
+def register_autocast(op: str) -> None:
+    """The CPU autocast rule of ``edgestereo_ops::op``: its float32/half inputs cast to
+    the op's autocast dtype (:func:`edgestereo_ops._precision.autocast_dtype`), then the
+    op runs outside autocast (nothing without the library)."""
+    if _ERROR is None:
+        from ._precision import autocast_dtype
+
+        torch.library.register_autocast(f"edgestereo_ops::{op}", "cpu", autocast_dtype(op))
+
+
 def _native():
     if _ERROR is not None:
         raise RuntimeError(_ERROR)

@@ -6,6 +6,7 @@ import torch
 
 from . import reference
 from ._checks import (
+    check_no_forward_ad,
     check_correlation_args,
     check_correlation_backward_args,
     check_correlation_params,
@@ -13,7 +14,8 @@ from ._checks import (
     num_displacements,
 )
 from ._module import OpModule
-from ._lib import _ops, native_runs, register_autograd, register_fake
+from ._precision import autocast_inputs, kernel_dtype
+from ._lib import _ops, native_runs, register_autocast, register_autograd, register_fake
 
 __all__ = ["correlation1d", "Correlation1d"]
 
@@ -50,7 +52,12 @@ def correlation1d(
     library did not load.
 
     Args:
-        left: ``Tensor[B, C, H, W]``, float32 or float64.
+        left: ``Tensor[B, C, H, W]``, float32, float64, bfloat16 or float16. Half types:
+            computed and accumulated in float32 (the inputs converted exactly), each
+            output and gradient element rounded once to nearest even to the inputs'
+            dtype; for now the native path converts to float32 around the float32
+            kernel (:mod:`edgestereo_ops._precision`). Under ``torch.autocast("cpu")``
+            float32/half inputs run in float32 and the output is float32.
         right: ``Tensor[B, C, H, W]``, same shape, dtype and device as ``left``.
         max_disp: the largest displacement (inclusive).
         min_disp: the smallest displacement (may be negative).
@@ -65,11 +72,19 @@ def correlation1d(
         >>> correlation1d(left, right, max_disp=96).shape
         torch.Size([1, 97, 4, 64])
     """
+    # Autocast first: it also reconciles a float32/half mix, as autocast ops do.
+    left, right = autocast_inputs("correlation1d", (left, right))
     check_correlation_args(left, right, max_disp, min_disp, stride, groups)
     if not native_runs(left):
         return reference.correlation1d(left, right, max_disp, min_disp, stride, groups)
+    check_no_forward_ad("correlation1d", left, right)
+    dtype = left.dtype
+    kernel = kernel_dtype("correlation1d", dtype)
+    if kernel is not dtype:  # a half type the kernels do not take yet: float32, rounded once
+        left, right = left.to(kernel), right.to(kernel)
     out = _ops.correlation1d(left, right, max_disp, min_disp, stride, groups)
-    return out.squeeze(1) if groups == 1 else out
+    out = out.squeeze(1) if groups == 1 else out
+    return out if kernel is dtype else out.to(dtype)
 
 
 class Correlation1d(OpModule):
@@ -103,7 +118,7 @@ class Correlation1d(OpModule):
 
 @register_fake("correlation1d")
 def _correlation1d_fake(left, right, max_disp, min_disp, stride, groups):
-    check_correlation_args(left, right, max_disp, min_disp, stride, groups)
+    check_correlation_args(left, right, max_disp, min_disp, stride, groups, op=True)
     return left.new_empty(correlation_shape(left, max_disp, min_disp, stride, groups))
 
 
@@ -146,3 +161,58 @@ def _backward(ctx, grad_output):
 
 
 register_autograd("correlation1d", _backward, _setup_context)
+register_autocast("correlation1d")
+
+
+# --- double backward: the backward op is differentiable too ----------------------
+#
+# grad_left = corrL(G, right) and grad_right = corrR(G, left) are bilinear, so the
+# backward of the backward is again the forward op and the backward op (formulas in
+# docs/second_order.md): with gg_left, gg_right the incoming gradients of grad_left and
+# grad_right,
+#   d/dG     = correlation1d(gg_left, right) + correlation1d(left, gg_right)
+#   d/dleft  = corrL(G, gg_right),  d/dright = corrR(G, gg_left)   (one backward call).
+# Every call is again differentiable: any order of derivative follows.
+
+
+def _backward_setup_context(ctx, inputs, output):
+    grad_output, left, right, max_disp, min_disp, stride, groups, need_left, need_right = inputs
+    ctx.args = (max_disp, min_disp, stride, groups)
+    ctx.need = (need_left, need_right)
+    ctx.save_for_backward(grad_output, left, right)
+
+
+def _backward_backward(ctx, gg_left, gg_right):
+    grad_output, left, right = ctx.saved_tensors
+    need_left, need_right = ctx.need
+    # An output that was not computed (an empty placeholder) has no gradient; and only
+    # then may its partner input be a stand-in (see _backward), which is never read.
+    gg_left = gg_left if need_left else None
+    gg_right = gg_right if need_right else None
+    grad_grad = None
+    if ctx.needs_input_grad[0]:
+        if gg_left is not None:
+            grad_grad = _ops.correlation1d(gg_left, right, *ctx.args)
+        if gg_right is not None:
+            term = _ops.correlation1d(left, gg_right, *ctx.args)
+            grad_grad = term if grad_grad is None else grad_grad + term
+    want_left = gg_right is not None and ctx.needs_input_grad[1]
+    want_right = gg_left is not None and ctx.needs_input_grad[2]
+    grad_left = grad_right = None
+    if want_left or want_right:
+        # The kernel reads `right` for grad_left and `left` for grad_right; a missing one
+        # is stood in for by the other (shape only).
+        a = gg_left if gg_left is not None else gg_right
+        b = gg_right if gg_right is not None else gg_left
+        grad_left, grad_right = _ops.correlation1d_backward(
+            grad_output, a, b, *ctx.args, want_left, want_right
+        )
+    return (
+        grad_grad,
+        grad_left if want_left else None,
+        grad_right if want_right else None,
+        None, None, None, None, None, None,
+    )
+
+
+register_autograd("correlation1d_backward", _backward_backward, _backward_setup_context)

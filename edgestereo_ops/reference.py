@@ -5,6 +5,12 @@ the fallback on devices without a kernel (CUDA, MPS), and the ``ops="reference"`
 backend of the ``edgestereo`` model. Semantics, argument checks and error messages
 are the same as those of the native ops in :mod:`edgestereo_ops`; the formulas are
 documented there.
+
+Half precision (bfloat16, float16): the inputs are converted (exactly) to float32, the
+op runs in float32 (float32 accumulation), and each element of the output, and through
+autograd of each gradient, is rounded once, to nearest even, to the inputs' dtype: the
+rounding contract of :mod:`edgestereo_ops._precision`, which the native path keeps. Under
+``torch.autocast("cpu")`` the inputs are first cast as that module says (float32 now).
 """
 from __future__ import annotations
 
@@ -16,6 +22,7 @@ from ._checks import (
     check_smoothness_args,
     check_warp_args,
 )
+from ._precision import HALF_DTYPES, autocast_inputs
 
 __all__ = ["correlation1d", "disparity_warp", "edge_aware_smoothness"]
 
@@ -29,7 +36,10 @@ def correlation1d(
     groups: int = 1,
 ) -> torch.Tensor:
     """out[b, (g,) i, y, x] = mean_c left[b, c, y, x] * right[b, c, y, x - d_i], 0 off the row."""
+    left, right = autocast_inputs("correlation1d", (left, right))
     check_correlation_args(left, right, max_disp, min_disp, stride, groups)
+    if left.dtype in HALF_DTYPES:
+        return _rounded(correlation1d(left.float(), right.float(), max_disp, min_disp, stride, groups), left.dtype)
     b, c, h, w = left.shape
     lg = left.reshape(b, groups, c // groups, h, w)
     rg = right.reshape(b, groups, c // groups, h, w)
@@ -53,7 +63,11 @@ def disparity_warp(
     return_mask: bool = False,
 ):
     """Linear interpolation of each row of ``features`` at x - disparity (a gather)."""
+    features, disparity = autocast_inputs("disparity_warp", (features, disparity))
     disparity = check_warp_args(features, disparity, padding_mode)
+    if features.dtype in HALF_DTYPES:
+        result = disparity_warp(features.float(), disparity.float(), padding_mode, return_mask)
+        return _rounded(result, features.dtype)
     b, c, h, w = features.shape
     x = torch.arange(w, dtype=features.dtype, device=features.device).view(1, 1, 1, w)
     xs = x - disparity  # [B, 1, H, W]
@@ -92,7 +106,10 @@ def edge_aware_smoothness(
     reduction: str = "mean",
 ) -> torch.Tensor:
     """(1/N) sum |dx d| exp(-beta |dx E|) + |dy d| exp(-beta |dy E|) over terms inside the image."""
+    disparity, edge = autocast_inputs("edge_aware_smoothness", (disparity, edge))
     check_smoothness_args(disparity, edge, beta, mask, reduction)
+    if disparity.dtype in HALF_DTYPES:
+        return _rounded(edge_aware_smoothness(disparity.float(), edge.float(), beta, mask, reduction), disparity.dtype)
     ddx = disparity[..., :, 1:] - disparity[..., :, :-1]
     dex = edge[..., :, 1:] - edge[..., :, :-1]
     ddy = disparity[..., 1:, :] - disparity[..., :-1, :]
@@ -124,3 +141,11 @@ def edge_aware_smoothness(
         # An all-invalid mask gives 0, not 0/0.
         return total / n.clamp(min=1).to(total.dtype)
     return total / max(n, 1)
+
+
+def _rounded(result, dtype):
+    """A float32 result (a tensor or a tuple of them) rounded once to ``dtype``; autograd
+    through ``.to`` converts the incoming gradient exactly and rounds the outgoing one."""
+    if isinstance(result, tuple):
+        return tuple(t.to(dtype) for t in result)
+    return result.to(dtype)

@@ -6,13 +6,22 @@ import torch
 
 from . import reference
 from ._checks import (
+    check_no_forward_ad,
     check_beta,
     check_reduction,
     check_smoothness_args,
     check_smoothness_backward_args,
 )
 from ._module import OpModule
-from ._lib import _ops, native_available, native_runs, register_autograd, register_fake
+from ._precision import autocast_inputs, kernel_dtype
+from ._lib import (
+    _ops,
+    native_available,
+    native_runs,
+    register_autocast,
+    register_autograd,
+    register_fake,
+)
 
 __all__ = ["edge_aware_smoothness", "EdgeAwareSmoothnessLoss"]
 
@@ -47,7 +56,12 @@ def edge_aware_smoothness(
     whose compiled library did not load) run the pure-torch reference.
 
     Args:
-        disparity: ``Tensor[B, 1, H, W]``, float32 or float64.
+        disparity: ``Tensor[B, 1, H, W]``, float32, float64, bfloat16 or float16. Half
+            types: computed in float32 (the inputs converted exactly), the loss and
+            each gradient element rounded once to nearest even to the inputs' dtype; for
+            now the native path converts to float32 around the float32 kernel
+            (:mod:`edgestereo_ops._precision`). Under ``torch.autocast("cpu")``
+            float32/half inputs run in float32 and the loss is float32.
         edge: ``Tensor[B, 1, H, W]`` (the edge map E), same shape, dtype and device.
         beta: edge sensitivity, >= 0.
         mask: optional bool or floating ``Tensor[B, 1, H, W]``; a pixel is valid
@@ -68,10 +82,18 @@ def edge_aware_smoothness(
         >>> float(edge_aware_smoothness(d, e, reduction="sum")) < 1e-8
         True
     """
+    # Autocast first: it also reconciles a float32/half mix, as autocast ops do.
+    disparity, edge = autocast_inputs("edge_aware_smoothness", (disparity, edge))
     check_smoothness_args(disparity, edge, beta, mask, reduction)
     if not native_runs(disparity):
         return reference.edge_aware_smoothness(disparity, edge, beta, mask, reduction)
-    return _forward_op(disparity, edge, float(beta), mask, reduction)
+    check_no_forward_ad("edge_aware_smoothness", disparity, edge)
+    dtype = disparity.dtype
+    kernel = kernel_dtype("edge_aware_smoothness", dtype)
+    if kernel is dtype:
+        return _forward_op(disparity, edge, float(beta), mask, reduction)
+    # A half type the kernels do not take yet: float32, rounded once.
+    return _forward_op(disparity.to(kernel), edge.to(kernel), float(beta), mask, reduction).to(dtype)
 
 
 class EdgeAwareSmoothnessLoss(OpModule):
@@ -99,7 +121,7 @@ class EdgeAwareSmoothnessLoss(OpModule):
 
 @register_fake("edge_aware_smoothness")
 def _smoothness_fake(disparity, edge, beta, mask, reduction):
-    check_smoothness_args(disparity, edge, beta, mask, reduction)
+    check_smoothness_args(disparity, edge, beta, mask, reduction, op=True)
     if reduction == "none":
         return disparity.new_empty(disparity.shape)
     return disparity.new_empty(())
@@ -139,3 +161,39 @@ def _backward(ctx, grad_output):
 
 
 register_autograd("edge_aware_smoothness", _backward, _setup_context)
+register_autocast("edge_aware_smoothness")
+
+
+# --- double backward: through the reference -----------------------------------------
+#
+# As for the warp: the backward op is differentiated through the reference's autograd
+# (torch.func.vjp of its vjp), exact and differentiable again; the first order stays the
+# kernel's. The loss is small and memory-bound: the reference costs little here.
+
+
+def _backward_setup_context(ctx, inputs, output):
+    grad_output, disparity, edge, beta, mask, reduction, need_disparity, need_edge = inputs
+    ctx.beta, ctx.reduction = beta, reduction
+    ctx.need = (need_disparity, need_edge)
+    ctx.save_for_backward(grad_output, disparity, edge, mask)
+
+
+def _backward_backward(ctx, gg_disparity, gg_edge):
+    grad_output, disparity, edge, mask = ctx.saved_tensors
+    need_disparity, need_edge = ctx.need
+
+    def loss(d, e):
+        return reference.edge_aware_smoothness(d, e, ctx.beta, mask, ctx.reduction)
+
+    def first_order(grad, d, e):
+        _, pull = torch.func.vjp(loss, d, e)
+        return pull(grad)
+
+    gg = (gg_disparity if need_disparity else torch.zeros_like(disparity),
+          gg_edge if need_edge else torch.zeros_like(edge))
+    _, pull = torch.func.vjp(first_order, grad_output, disparity, edge)
+    grad_grad, grad_disparity, grad_edge = pull(gg)
+    return (grad_grad, grad_disparity, grad_edge, None, None, None, None, None)
+
+
+register_autograd("edge_aware_smoothness_backward", _backward_backward, _backward_setup_context)

@@ -5,9 +5,16 @@ from __future__ import annotations
 import torch
 
 from . import reference
-from ._checks import check_bool, check_padding_mode, check_warp_args, check_warp_backward_args
+from ._checks import (
+    check_bool,
+    check_no_forward_ad,
+    check_padding_mode,
+    check_warp_args,
+    check_warp_backward_args,
+)
 from ._module import OpModule
-from ._lib import _ops, native_runs, register_autograd, register_fake
+from ._precision import autocast_inputs, kernel_dtype
+from ._lib import _ops, native_runs, register_autocast, register_autograd, register_fake
 
 __all__ = ["disparity_warp", "DisparityWarp"]
 
@@ -50,7 +57,12 @@ def disparity_warp(
     used there is the one-sided slope to the right (that of :math:`x_0 = x_s`).
 
     Args:
-        features: ``Tensor[B, C, H, W]``, float32 or float64.
+        features: ``Tensor[B, C, H, W]``, float32, float64, bfloat16 or float16. Half
+            types: computed in float32 (the inputs converted exactly), each output and
+            gradient element rounded once to nearest even to the inputs' dtype; for now
+            the native path converts to float32 around the float32 kernel
+            (:mod:`edgestereo_ops._precision`). Under ``torch.autocast("cpu")``
+            float32/half inputs run in float32 and the outputs are float32.
         disparity: ``Tensor[B, 1, H, W]`` or ``Tensor[B, H, W]``, same dtype and device.
         padding_mode: ``"zeros"`` or ``"border"``.
         return_mask: also return the validity mask.
@@ -70,11 +82,20 @@ def disparity_warp(
         >>> disparity_warp(feats, torch.full((1, 1, 5), 1.5))
         tensor([[[[0.0000, 0.0000, 0.5000, 1.5000, 2.5000]]]])
     """
+    # Autocast first: it also reconciles a float32/half mix, as autocast ops do.
+    features, disparity = autocast_inputs("disparity_warp", (features, disparity))
     disparity4 = check_warp_args(features, disparity, padding_mode)
     check_bool("return_mask", return_mask)
     if not native_runs(features):
         return reference.disparity_warp(features, disparity4, padding_mode, return_mask)
+    check_no_forward_ad("disparity_warp", features, disparity4)
+    dtype = features.dtype
+    kernel = kernel_dtype("disparity_warp", dtype)
+    if kernel is not dtype:  # a half type the kernels do not take yet: float32, rounded once
+        features, disparity4 = features.to(kernel), disparity4.to(kernel)
     out, mask = _ops.disparity_warp(features, disparity4, padding_mode, return_mask)
+    if kernel is not dtype:
+        out, mask = out.to(dtype), mask.to(dtype)
     return (out, mask) if return_mask else out
 
 
@@ -144,3 +165,39 @@ def _backward(ctx, grad_output, _grad_mask):
 
 
 register_autograd("disparity_warp", _backward, _setup_context)
+register_autocast("disparity_warp")
+
+
+# --- double backward: through the reference -----------------------------------------
+#
+# The backward op is differentiated through the reference's autograd (torch.func.vjp of
+# its vjp): the exact second-order terms of docs/second_order.md, at the reference's
+# speed, and differentiable again (any order). The first order stays the kernel's.
+
+
+def _backward_setup_context(ctx, inputs, output):
+    grad_output, features, disparity, padding_mode, need_features, need_disparity = inputs
+    ctx.padding_mode = padding_mode
+    ctx.need = (need_features, need_disparity)
+    ctx.save_for_backward(grad_output, features, disparity)
+
+
+def _backward_backward(ctx, gg_features, gg_disparity):
+    grad_output, features, disparity = ctx.saved_tensors
+    need_features, need_disparity = ctx.need
+
+    def first_order(grad, f, d):
+        _, pull = torch.func.vjp(lambda f, d: reference.disparity_warp(f, d, ctx.padding_mode), f, d)
+        return pull(grad)
+
+    # An output that was not computed (an empty placeholder) contributes nothing.
+    gg = (gg_features if need_features else torch.zeros_like(features),
+          gg_disparity if need_disparity else torch.zeros_like(disparity))
+    _, pull = torch.func.vjp(first_order, grad_output, features, disparity)
+    grad_grad, grad_features, grad_disparity = pull(gg)
+    # Without need_disparity `features` may be a stand-in (see _backward): nothing of
+    # what was computed depends on its values then.
+    return (grad_grad, grad_features if need_disparity else None, grad_disparity, None, None, None)
+
+
+register_autograd("disparity_warp_backward", _backward_backward, _backward_setup_context)

@@ -394,7 +394,9 @@ def bad_calls():
         "shape_mismatch": ((d, e[..., :4]), ValueError, r"edge: expected the shape of disparity"),
         "channels": ((d.expand(2, 3, 4, 5), e.expand(2, 3, 4, 5)), ValueError, r"disparity: expected one channel"),
         "not_4d": ((d[0], e[0]), ValueError, r"disparity: expected a 4-D tensor"),
-        "int_dtype": ((d.long(), e.long()), TypeError, r"disparity: expected dtype float32 or float64"),
+        # The public function names the four dtypes it takes, the dispatcher op its kernels' two.
+        "int_dtype": ((d.long(), e.long()), TypeError,
+                      r"disparity: expected dtype float32(, float64, bfloat16 or float16| or float64), got"),
         "dtype_mismatch": ((d, e.double()), TypeError, r"edge: expected the dtype of disparity"),
         "negative_beta": ((d, e, -1.0), ValueError, r"beta: expected beta >= 0, got -1"),
         "nan_beta": ((d, e, float("nan")), ValueError, r"beta: expected beta >= 0"),

@@ -435,9 +435,9 @@ def test_dtype_and_device_errors():
     d = torch.rand(1, 1, 3, 4)
     with pytest.raises(TypeError, match=r"disparity: expected the dtype of features \(torch.float32\), got torch.float64"):
         edgestereo_ops.disparity_warp(f, d.double())
-    with pytest.raises(TypeError, match=r"features: expected dtype float32 or float64, got torch.int64"):
+    with pytest.raises(TypeError, match=r"features: expected dtype float32, float64, bfloat16 or float16, got torch.int64"):
         edgestereo_ops.disparity_warp(f.long(), d)
-    with pytest.raises(TypeError, match=r"disparity: expected dtype float32 or float64, got torch.bool"):
+    with pytest.raises(TypeError, match=r"disparity: expected dtype float32, float64, bfloat16 or float16, got torch.bool"):
         edgestereo_ops.disparity_warp(f, d > 0)
     with pytest.raises(ValueError, match=r"disparity: expected the device of features \(cpu\), got meta"):
         edgestereo_ops.disparity_warp(f, d.to("meta"))
