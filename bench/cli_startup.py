@@ -1,0 +1,56 @@
+"""Start-up time of the command line: wall time of `edgestereo --version`, `--help` and each
+command's `--help`, each in a fresh process (the console script of this environment), the
+median and minimum of N runs. What a user waits for before argparse answers.
+
+    python bench/cli_startup.py [--runs 7]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def time_command(cmd: list[str], runs: int) -> list[float]:
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        times.append(time.perf_counter() - t0)
+        if done.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr.decode()[-500:]}")
+    return times
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", type=int, default=7)
+    args = p.parse_args()
+    script = os.path.join(os.path.dirname(sys.executable), "edgestereo")
+    cases = [["--version"], ["--help"]] + [[c, "--help"] for c in ("predict", "evaluate", "train", "demo", "bench")]
+    print(f"CPU: {cpu_model()}; python {platform.python_version()}; {args.runs} runs each, fresh process")
+    print("| command | median s | min s |")
+    print("|---|---|---|")
+    for case in cases:
+        t = time_command([script, *case], args.runs)
+        print(f"| edgestereo {' '.join(case)} | {statistics.median(t):.3f} | {min(t):.3f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
