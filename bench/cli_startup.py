@@ -1,13 +1,14 @@
 """Start-up time of the command line: wall time of `edgestereo --version`, `--help` and each
-command's `--help`, each in a fresh process (the console script of this environment), the
-median and minimum of N runs. What a user waits for before argparse answers.
+command's `--help`, each in a fresh process (``python -m edgestereo.cli``, what the console
+script runs), the median and minimum of N runs: what a user waits for before argparse answers.
+The package measured is the one this Python imports (``PYTHONPATH=CHECKOUT`` measures another
+checkout; the header says which).
 
     python bench/cli_startup.py [--runs 7]
 """
 from __future__ import annotations
 
 import argparse
-import os
 import platform
 import statistics
 import subprocess
@@ -37,17 +38,26 @@ def time_command(cmd: list[str], runs: int) -> list[float]:
     return times
 
 
+def edgestereo_command() -> list[str]:
+    return [sys.executable, "-m", "edgestereo.cli"]
+
+
+def package_location() -> str:
+    code = "import edgestereo, os; print(os.path.dirname(edgestereo.__file__))"
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=7)
     args = p.parse_args()
-    script = os.path.join(os.path.dirname(sys.executable), "edgestereo")
     cases = [["--version"], ["--help"]] + [[c, "--help"] for c in ("predict", "evaluate", "train", "demo", "bench")]
-    print(f"CPU: {cpu_model()}; python {platform.python_version()}; {args.runs} runs each, fresh process")
+    print(f"CPU: {cpu_model()}; python {platform.python_version()}; {args.runs} runs each, fresh process; "
+          f"package {package_location()}")
     print("| command | median s | min s |")
     print("|---|---|---|")
     for case in cases:
-        t = time_command([script, *case], args.runs)
+        t = time_command([*edgestereo_command(), *case], args.runs)
         print(f"| edgestereo {' '.join(case)} | {statistics.median(t):.3f} | {min(t):.3f} |", flush=True)
     return 0
 

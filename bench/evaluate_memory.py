@@ -2,7 +2,8 @@
 process on N synthetic pairs (an untrained tiny-preset checkpoint written here: memory does
 not depend on the weights), its peak resident set from the kernel (wait4's ru_maxrss).
 A streaming evaluation keeps the peak flat as N grows; one that keeps every prediction grows
-by about 2 x H x W x 4 bytes (disparity + edge map) per pair.
+by about 2 x H x W x 4 bytes (disparity + edge map) per pair. ``PYTHONPATH=CHECKOUT``
+measures another checkout (the header says which).
 
     python bench/evaluate_memory.py [--pairs 20 200] [--size 256 512]
 """
@@ -15,7 +16,7 @@ import sys
 import tempfile
 import time
 
-from cli_startup import cpu_model
+from cli_startup import cpu_model, edgestereo_command, package_location
 
 
 def write_checkpoint(path: str) -> None:
@@ -48,9 +49,8 @@ def main() -> int:
     p.add_argument("--size", type=int, nargs=2, default=[256, 512], metavar=("H", "W"))
     p.add_argument("--threads", type=int, default=2)
     args = p.parse_args()
-    script = os.path.join(os.path.dirname(sys.executable), "edgestereo")
     h, w = args.size
-    print(f"CPU: {cpu_model()}; synthetic {h}x{w}, tiny preset, {args.threads} threads")
+    print(f"CPU: {cpu_model()}; synthetic {h}x{w}, tiny preset, {args.threads} threads; package {package_location()}")
     print("| pairs | peak RSS MiB | wall s |")
     print("|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
@@ -58,7 +58,7 @@ def main() -> int:
         write_checkpoint(ckpt)
         env_cmd = ["env", f"OMP_NUM_THREADS={args.threads}"]
         for n in args.pairs:
-            cmd = env_cmd + [script, "evaluate", "--dataset", "synthetic", "--num", str(n), "--size", str(h), str(w),
+            cmd = env_cmd + [*edgestereo_command(), "evaluate", "--dataset", "synthetic", "--num", str(n), "--size", str(h), str(w),
                              "--checkpoint", ckpt, "-o", os.path.join(tmp, f"eval{n}")]
             rss, seconds = peak_rss_mib(cmd)
             print(f"| {n} | {rss:.0f} | {seconds:.0f} |", flush=True)
