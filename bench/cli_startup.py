@@ -17,14 +17,9 @@ import time
 
 
 def cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+    from edgestereo_ops.bench.timing import cpu_name  # in this (harness) process only, not the timed ones
+
+    return cpu_name()
 
 
 def time_command(cmd: list[str], runs: int) -> list[float]:

@@ -95,14 +95,14 @@ def real_sheet(model, pairs, path: Path, max_disp: float = 64.0) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from edgestereo.api import outputs_at_input_size  # the edge map on the model's grid, as predict
     from edgestereo.viz import colorize, image_to_uint8
 
     fig, axes = plt.subplots(len(pairs), 4, figsize=(13, 2.55 * len(pairs)), squeeze=False)
     for row, p in zip(axes, pairs):
         left, right = image_to_tensor(p["left"])[None], image_to_tensor(p["right"])[None]
         preds = predict_all(model, left, right, None)
-        edge = torch.nn.functional.interpolate(preds["_edge"], size=left.shape[-2:], mode="bilinear",
-                                               align_corners=False)[0, 0]
+        edge = outputs_at_input_size({"disparity": None, "edge": preds["_edge"]}, left.shape[-2:])["edge"][0, 0]
         panels = [(p["name"] + ": left", image_to_uint8(left[0])),
                   ("network disparity (0-%g px)" % max_disp, colorize(preds["network"][0, 0], 0, max_disp)),
                   ("network edge map", colorize(edge, 0, 1, cmap="gray")),

@@ -5,7 +5,8 @@ name of a file in ``edgestereo/configs/``: ``paper``, ``tiny_synthetic``), merge
 :data:`DEFAULTS` and applies the overrides in order, e.g.
 ``["stage2.lr=0.01", "data.crop=[64,128]"]`` (values are parsed as YAML, so lists, ``null``,
 ``true`` and numbers work; ``1e-4`` is read as a number too). Every key is checked: an unknown
-key or a value of the wrong type is an error naming the key.
+key, a value of the wrong type or out of range is an error naming the key
+(:mod:`edgestereo.config_checks`).
 
 Sections (see ``configs/paper.yaml`` for every key with a comment):
 
@@ -28,9 +29,12 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations),
   ``threads`` (torch intra-op threads per process; ``null`` = torch's default),
   ``zero_init_residual`` (start each residual-pyramid step as the identity), ``constant_init_coarse``
-  (start the decoder's regression conv as the constant prediction; both in :mod:`edgestereo.train`);
+  (start the decoder's regression conv as the constant prediction; both in :mod:`edgestereo.train`),
+  ``tensorboard`` (also log to ``OUTPUT/tensorboard``; needs the ``tensorboard`` package);
 - ``val``: ``batch_size``, ``max_pairs`` (the first N pairs; ``null`` = all), ``edge_thresholds``
-  (for ODS/OIS), ``gt_range``.
+  (for ODS/OIS), ``gt_range``, ``every`` (also validate every N iterations of a stage; 0 = only at
+  the end of each stage). ``data.val``'s defaults are the protocol ``edgestereo evaluate`` uses
+  (:mod:`edgestereo.protocol`), so both give one checkpoint the same numbers.
 """
 from __future__ import annotations
 
@@ -40,6 +44,8 @@ import os
 from pathlib import Path
 
 import yaml
+
+from .protocol import EDGE_THRESHOLDS, FLYINGTHINGS3D
 
 __all__ = ["DEFAULTS", "CONFIG_DIR", "ConfigError", "load_config", "apply_override", "model_config",
            "config_names", "dump_config", "validate", "diff_configs"]
@@ -68,7 +74,7 @@ DEFAULTS: dict = {
     "data": {
         "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
         "edge": {"name": "edge", "root": None, "list_file": "train_pair.lst"},
-        "val": {"name": "flyingthings3d", "root": None, "split": "test", "pass_name": "clean", "protocol": 2},
+        "val": {"name": "flyingthings3d", "root": None, **FLYINGTHINGS3D},  # the protocol evaluate uses
         "crop": [321, 513],
         "scale_range": [0.5, 2.0],
         "color_shift": 20.0,
@@ -90,8 +96,8 @@ DEFAULTS: dict = {
     "stage2": _stage(200000, 4, 0.01, 0.0001, freeze_stem=True),
     "stage3": _stage(100000, 4, 0.001, 0.0001, freeze_stem=True, edge_loss_weight=1.0),
     "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000, "threads": None,
-              "zero_init_residual": False, "constant_init_coarse": False},
-    "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": 99, "gt_range": None},
+              "zero_init_residual": False, "constant_init_coarse": False, "tensorboard": False},
+    "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": EDGE_THRESHOLDS, "gt_range": None, "every": 0},
 }
 
 # Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
@@ -219,79 +225,24 @@ def _check_type(path: str, value, default):
     return value
 
 
-def _walk(config: dict, defaults: dict, prefix: str = "") -> None:
-    for key, default in defaults.items():
-        path = f"{prefix}{key}"
-        if path in OPEN_SECTIONS:
-            continue
-        if isinstance(default, dict):
-            _walk(config[key], default, path + ".")
-        else:
-            config[key] = _check_type(path, config[key], default)
-
-
-def _positive(path, value, allow_zero=False, kind=(int,)):
-    ok = not isinstance(value, bool) and isinstance(value, kind) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        raise ConfigError(f"{path}: expected a number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
-
-
 def validate(config: dict) -> dict:
-    """Checks types and ranges in place (ints made floats where a float is expected); returns ``config``."""
-    _walk(config, DEFAULTS)
-    if config["model"]["preset"] not in MODEL_PRESETS:
-        raise ConfigError(f"model.preset: expected one of {MODEL_PRESETS}, got {config['model']['preset']!r}")
-    if not isinstance(config["seed"], int) or isinstance(config["seed"], bool) or config["seed"] < 0:
-        raise ConfigError(f"seed: expected an int >= 0, got {config['seed']!r}")
-    data = config["data"]
-    for name in ("stereo", "edge", "val"):
-        spec = data[name]
-        if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
-            raise ConfigError(f"data.{name}: expected a mapping with a dataset 'name', got {spec!r}")
-    for key in ("crop",):
-        c = data[key]
-        if c is not None and (len(c) != 2 or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
-            raise ConfigError(f"data.crop: expected [height, width] positive ints or null, got {c!r}")
-    _positive("data.workers", data["workers"], allow_zero=True)
-    _positive("data.constant_pairs", data["constant_pairs"])
-    for k in (1, 2, 3):
-        s = config[f"stage{k}"]
-        p = f"stage{k}"
-        _positive(f"{p}.iterations", s["iterations"], allow_zero=True)
-        _positive(f"{p}.batch_size", s["batch_size"])
-        for key in ("lr", "momentum", "weight_decay", "power"):
-            _positive(f"{p}.{key}", s[key], allow_zero=key != "lr", kind=(int, float))
-        if s["max_seconds"] is not None:
-            _positive(f"{p}.max_seconds", s["max_seconds"], kind=(int, float))
-        if s["optimizer"] not in OPTIMIZERS:
-            raise ConfigError(f"{p}.optimizer: expected one of {OPTIMIZERS}, got {s['optimizer']!r}")
-        if s["clip_grad_norm"] is not None:
-            _positive(f"{p}.clip_grad_norm", s["clip_grad_norm"], kind=(int, float))
-        c = s["crop"]
-        if c is not None and (not isinstance(c, (list, tuple)) or len(c) != 2
-                              or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
-            raise ConfigError(f"{p}.crop: expected [height, width] positive ints or null, got {c!r}")
-    _positive("stage3.edge_loss_weight", config["stage3"]["edge_loss_weight"], allow_zero=True, kind=(int, float))
-    t = config["train"]
-    for key in ("micro_batches", "log_every", "checkpoint_every"):
-        _positive(f"train.{key}", t[key])
-    if t["threads"] is not None:
-        _positive("train.threads", t["threads"])
-    _positive("val.batch_size", config["val"]["batch_size"])
-    if config["val"]["max_pairs"] is not None:
-        _positive("val.max_pairs", config["val"]["max_pairs"])
-    _positive("val.edge_thresholds", config["val"]["edge_thresholds"])
-    r = config["val"]["gt_range"]
-    if r is not None and (not isinstance(r, (list, tuple)) or len(r) != 2 or not r[0] < r[1]):
-        raise ConfigError(f"val.gt_range: expected [lo, hi] with lo < hi, or null, got {r!r}")
+    """Checks the type and range of every key in place (ints made floats where a number is
+    expected; see :mod:`edgestereo.config_checks`); returns ``config``."""
+    from .config_checks import check_all
+
+    check_all(config, DEFAULTS, _check_type)
     return config
 
 
 def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
-    """The defaults, merged with the YAML file ``path_or_name`` (a path or a shipped config name,
-    or ``None`` for the defaults alone), then ``overrides`` (``"key=value"`` strings), validated."""
+    """The defaults, merged with ``path_or_name`` (a YAML file: a path or a shipped config name;
+    or a config dict, such as a checkpoint's; or ``None`` for the defaults alone), then
+    ``overrides`` (``"key=value"`` strings), validated. Keys the dict lacks (a config written
+    before they existed) get their defaults."""
     config = copy.deepcopy(DEFAULTS)
-    if path_or_name is not None:
+    if isinstance(path_or_name, dict):
+        _merge(config, copy.deepcopy(path_or_name))
+    elif path_or_name is not None:
         path = _resolve_path(path_or_name)
         try:
             with open(path) as f:

@@ -9,7 +9,6 @@ the report is measured in this run, on this machine.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import shutil
@@ -17,18 +16,6 @@ import time
 from pathlib import Path
 
 import torch
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("-o", "--output", default="demo_output", help="output folder (default: %(default)s)")
-    p.add_argument("--minutes", type=float, default=4.0,
-                   help="training time budget over the three stages (default: %(default)s)")
-    p.add_argument("--test-pairs", type=int, default=6, help="held-out synthetic pairs (default: %(default)s)")
-    p.add_argument("--config", default="tiny_synthetic", help="training config name or YAML file")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config entry (repeatable), e.g. --set stage2.iterations=100")
-    p.add_argument("--ops", choices=("native", "reference"), default="native")
-    p.add_argument("--no-bench", action="store_true", help="skip the op timing summary")
 
 
 def stage_caps(config: dict, minutes: float) -> dict:
@@ -103,13 +90,14 @@ def write_report(path: Path, info: dict) -> None:
 
 
 def run(args) -> int:
+    """The demo (the arguments: :mod:`edgestereo.commands.demo`)."""
     import edgestereo_ops
 
     from .untrained import constant_prediction, winner_take_all
     from .data import SyntheticStereo
+    from .api import load_checkpoint_model, predict
     from .evaluate import evaluate_model
     from .metrics import DisparityMetrics
-    from .predict import load_model
     from .config import load_config
     from .train import train
     from .viz import picture_sheet
@@ -127,7 +115,7 @@ def run(args) -> int:
     result = train(config, out / "train", ops=args.ops, overwrite=True)
     train_seconds = time.perf_counter() - t0
 
-    model, state = load_model(result["checkpoint"], args.ops)
+    model, state = load_checkpoint_model(result["checkpoint"], args.ops)
     val = config["data"]["val"]
     if val.get("name") != "synthetic":
         raise SystemExit(f"demo: the config's data.val must be synthetic, got {val.get('name')!r}")
@@ -146,18 +134,15 @@ def run(args) -> int:
     sheets = []
     for i in range(len(test)):
         s = test[i]
+        pred = predict(model, s["left"], s["right"])  # [H, W] tensors, the edge map on the model's grid
         with torch.no_grad():
-            pred = model(s["left"][None], s["right"][None])
             wta = winner_take_all(s["left"][None], s["right"][None], wta_max_disp, ops=args.ops)
         const_m.update(constant_prediction(gt_mean, s["disparity"]), s["disparity"], s["valid"])
         wta_m.update(wta[0], s["disparity"], s["valid"])
         gt = torch.where(s["valid"], s["disparity"], torch.full_like(s["disparity"], float("nan")))
-        edge = pred.get("edge")
-        if edge is not None:
-            edge = torch.nn.functional.interpolate(edge, size=(h, w), mode="bilinear", align_corners=False)[0, 0]
         epe = evaluation["per_image"][i]["epe"]
-        sheets.append(picture_sheet(out / "sheets" / f"pair_{i:02d}.png", s["left"], gt[0], pred["disparity"][0, 0],
-                                    edge, title=f"held-out pair {i}: EPE {epe:.2f} px"))
+        sheets.append(picture_sheet(out / "sheets" / f"pair_{i:02d}.png", s["left"], gt[0], pred["disparity"],
+                                    pred.get("edge"), title=f"held-out pair {i}: EPE {epe:.2f} px"))
 
     shutil.copyfile(result["checkpoint"], out / "checkpoint.pt")
     if result.get("plot") and Path(result["plot"]).is_file():

@@ -1,151 +1,170 @@
-"""``edgestereo evaluate``: disparity (and edge) metrics of a checkpoint over a dataset.
+"""Streaming evaluation of a model over a dataset: what ``edgestereo evaluate`` and the
+validation during training both run (:func:`evaluate_model`), with one default protocol
+(:mod:`edgestereo.protocol`).
 
-Prints a table, writes ``metrics.json`` (pooled over pixels), ``per_image.csv`` (one row
-per pair) and, with ``--worst K``, picture sheets of the K pairs with the largest EPE.
+Each pair is predicted, scored by the accumulators (:mod:`edgestereo.accumulators`: pooled and
+per-pair-mean disparity metrics, edge ODS/OIS, the K worst pairs), written as a row of
+``per_image.csv`` and dropped: memory does not grow with the dataset. Only the K worst
+predictions are kept, for their picture sheets.
 """
 from __future__ import annotations
 
-import argparse
 import csv
+import hashlib
 import json
-import math
+import os
+import platform
+import sys
+import time
 from pathlib import Path
 
 import torch
 
-DATASETS = ("synthetic", "flyingthings3d", "kitti2012", "kitti2015", "middlebury")
+from . import __version__
+from . import accumulators as A
+from .api import outputs_at_input_size
+
+METRICS_NAME, PER_IMAGE_NAME = "metrics.json", "per_image.csv"
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--dataset", required=True, choices=DATASETS)
-    p.add_argument("--root", help="the dataset's root folder (not needed for synthetic)")
-    p.add_argument("--checkpoint", required=True)
-    p.add_argument("--split", help="dataset split (default: the benchmark's evaluation split)")
-    p.add_argument("--protocol", type=int, choices=(1, 2),
-                   help="FlyingThings3D test protocol: 1 drops pairs with > 25%% of GT above 300, "
-                        "2 scores only GT < 192")
-    p.add_argument("--gt-range", type=float, nargs=2, metavar=("LO", "HI"),
-                   help="score only pixels with LO <= gt < HI")
-    p.add_argument("--limit", type=int, help="evaluate only the first N pairs")
-    p.add_argument("--num", type=int, default=16, help="synthetic: number of pairs (default: %(default)s)")
-    p.add_argument("--seed", type=int, default=1000, help="synthetic: seed (default: %(default)s)")
-    p.add_argument("--size", type=int, nargs=2, default=(96, 192), metavar=("H", "W"),
-                   help="synthetic: image size (default: %(default)s)")
-    p.add_argument("--worst", type=int, default=0, help="write picture sheets of the K worst pairs")
-    p.add_argument("-o", "--output", default="evaluation", help="output folder (default: %(default)s)")
-    p.add_argument("--ops", choices=("native", "reference"), default="native")
+class CsvRows:
+    """``per_image.csv``, one row written per pair as it is scored (columns from the first row)."""
+
+    def __init__(self, path: Path):
+        self.path, self.file, self.writer = path, None, None
+
+    def write(self, row: dict) -> None:
+        if self.writer is None:
+            self.file = open(self.path, "w", newline="")
+            self.writer = csv.DictWriter(self.file, fieldnames=list(row), extrasaction="ignore")
+            self.writer.writeheader()
+        self.writer.writerow(row)  # floats in full (repr): a mean taken from the CSV is the JSON's
+
+    def close(self) -> None:
+        if self.file is None:  # no pair: a header-only file
+            with open(self.path, "w", newline="") as f:
+                f.write("name\n")
+        else:
+            self.file.close()
 
 
-def make_dataset(args):
-    from . import data
-
-    name = args.dataset
-    if name == "synthetic":
-        h, w = args.size
-        return data.SyntheticStereo(args.num, height=h, width=w, seed=args.seed)
-    if not args.root:
-        raise SystemExit(f"evaluate: --root is required for --dataset {name}")
-    if name == "flyingthings3d":
-        return data.FlyingThings3D(args.root, split=args.split or "test", protocol=args.protocol)
-    if name in ("kitti2012", "kitti2015"):
-        year = int(name[-4:])
-        if year == 2015 and not args.split:
-            raise SystemExit("evaluate: KITTI 2015 has no default validation split; pass --split trainval "
-                             "(all 200 training pairs) or train a split with its indices")
-        return data.KITTIStereo(args.root, year=year, split=args.split or "val")
-    return data.Middlebury(args.root, split=args.split or "training")
+def _batches(dataset, batch_size: int):
+    """Lists of up to ``batch_size`` samples, in order."""
+    for start in range(0, len(dataset), batch_size):
+        yield [dataset[i] for i in range(start, min(start + batch_size, len(dataset)))]
 
 
-def evaluate_model(model, dataset, output=None, worst: int = 0, gt_range=None, limit=None,
-                   progress: bool = True) -> dict:
-    """Runs ``model`` over ``dataset``; returns {"metrics", "edge_metrics", "per_image"}.
+@torch.no_grad()
+def evaluate_model(model, dataset, output=None, *, worst: int = 0, gt_range=None, limit=None,
+                   edge_thresholds: int = 99, batch_size: int = 1, accumulators=None, progress: bool = True,
+                   settings: dict | None = None, keep_rows: bool = True) -> dict:
+    """Runs ``model`` (in eval mode; its modes are restored after) over ``dataset``.
 
-    Writes metrics.json, per_image.csv and the worst pictures into ``output`` if given.
+    Args:
+        output: folder for ``metrics.json`` (the results and ``settings``), ``per_image.csv`` and the
+            ``worst_NN.png`` sheets; None writes nothing.
+        worst: keep the ``worst`` pairs of largest EPE (their sheets are written with ``output``).
+        gt_range: score only pixels with ``lo <= gt < hi``. limit: the first ``limit`` pairs.
+        batch_size: pairs per forward pass (> 1 needs pairs of one size). accumulators: replaces
+            :func:`edgestereo.accumulators.standard` (``gt_range``, ``edge_thresholds``, ``worst``).
+
+        settings: what decided the numbers (dataset, protocol, checkpoint, ...), for ``metrics.json``.
+        keep_rows: also return the CSV rows (``per_image``; a few hundred bytes per pair).
+
+    Returns the accumulators' results merged (``metrics``, ``per_image_mean``, ``edge_metrics``,
+    ``worst``, ...), plus ``count`` (pairs) and, with ``keep_rows``, ``per_image``.
     """
+    n = len(dataset) if limit is None else min(limit, len(dataset))
+    if n < len(dataset):
+        dataset = torch.utils.data.Subset(dataset, range(n))
+    accs = A.standard(gt_range, edge_thresholds, worst) if accumulators is None else list(accumulators)
+    out_dir = None if output is None else Path(output)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    rows_file = CsvRows(out_dir / PER_IMAGE_NAME) if out_dir is not None else None
+    rows, index = [], 0
+    modes = {m: m.training for m in model.modules()}
+    model.eval()
     from tqdm import tqdm
 
-    from .metrics import DisparityMetrics, EdgeMetrics, disparity_metrics
-    from .viz import picture_sheet
-
-    n = len(dataset) if limit is None else min(limit, len(dataset))
-    pooled = DisparityMetrics(gt_range=gt_range)
-    edges = EdgeMetrics()
-    rows, keep = [], []
-    edge_images = 0
-    model.eval()
-    for i in tqdm(range(n), desc="evaluate", unit="pair", disable=not progress):
-        sample = dataset[i]
-        if "disparity" not in sample:
-            raise SystemExit(f"evaluate: {sample.get('name', i)} has no ground truth (a test split?)")
-        with torch.no_grad():
-            out = model(sample["left"][None], sample["right"][None])
-        pred = out["disparity"][0]
-        pooled.update(pred, sample["disparity"], sample["valid"])
-        row = {"name": sample["name"], **disparity_metrics(pred, sample["disparity"], sample["valid"], gt_range)}
-        rows.append(row)
-        edge = out.get("edge")
-        if edge is not None:
-            edge_full = torch.nn.functional.interpolate(edge, size=pred.shape[-2:], mode="bilinear",
-                                                        align_corners=False)[0]
-            if "edge" in sample:
-                edges.update(edge_full, sample["edge"])
-                edge_images += 1
-        else:
-            edge_full = None
-        keep.append((row["epe"], i, pred, edge_full))
-    result = {"metrics": pooled.compute(), "per_image": rows, "count": n}
-    if edge_images:
-        result["edge_metrics"] = edges.compute()
-    if output is not None:
-        out_dir = Path(output)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        with open(out_dir / "metrics.json", "w") as f:
-            json.dump({k: v for k, v in result.items() if k != "per_image"}, f, indent=1)
-        with open(out_dir / "per_image.csv", "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["name"])
-            writer.writeheader()
-            writer.writerows(rows)
-        ranked = sorted((k for k in keep if not math.isnan(k[0])), key=lambda k: -k[0])[:worst]
-        for rank, (epe, i, pred, edge_full) in enumerate(ranked, 1):
-            s = dataset[i]
-            gt = torch.where(s["valid"], s["disparity"], torch.full_like(s["disparity"], float("nan")))
-            picture_sheet(out_dir / f"worst_{rank:02d}.png", s["left"], gt[0], pred[0],
-                          None if edge_full is None else edge_full[0],
-                          title=f"{s['name']}: EPE {epe:.2f} px")
+    bar = tqdm(total=n, desc="evaluate", unit="pair", disable=not progress, file=sys.stderr)
+    try:
+        for items in _batches(dataset, batch_size):
+            left = torch.stack([s["left"] for s in items])
+            right = torch.stack([s["right"] for s in items])
+            if any("disparity" not in s for s in items):
+                raise ValueError(f"{items[0].get('name', index)}: no ground truth (a test split?)")
+            out = outputs_at_input_size(model(left, right), left.shape[-2:])
+            for j, sample in enumerate(items):
+                pred = {k: (None if v is None else v[j]) for k, v in out.items()}
+                row = {"name": sample["name"], "index": index}
+                for acc in accs:
+                    acc.update(sample, pred, row)
+                if keep_rows:
+                    rows.append(row)
+                if rows_file is not None:
+                    rows_file.write(row)
+                index += 1
+            bar.update(len(items))
+    finally:
+        bar.close()
+        if rows_file is not None:
+            rows_file.close()
+        for m, training in modes.items():
+            m.training = training
+    result = {"count": n}
+    for acc in accs:
+        result.update(acc.result())
+    if keep_rows:
+        result["per_image"] = rows
+    if out_dir is not None:
+        write_metrics(out_dir / METRICS_NAME, result, settings or {})
+        for acc in accs:
+            if isinstance(acc, A.WorstPairs):
+                write_worst_sheets(out_dir, dataset, acc.worst())
     return result
 
 
-def format_metrics(m: dict) -> str:
-    keys = [("epe", "EPE (px)", "{:.3f}"), ("bad1", ">1px %", "{:.2f}"), ("bad2", ">2px %", "{:.2f}"),
-            ("bad3", ">3px %", "{:.2f}"), ("bad5", ">5px %", "{:.2f}"), ("d1", "D1 %", "{:.2f}"),
-            ("count", "pixels", "{}")]
-    head = "| " + " | ".join(t for _, t, _ in keys) + " |"
-    sep = "|" + "|".join("---" for _ in keys) + "|"
-    body = "| " + " | ".join(f.format(m[k]) for k, _, f in keys) + " |"
-    return "\n".join([head, sep, body])
+def write_metrics(path: Path, result: dict, settings: dict) -> None:
+    payload = {"settings": settings, **{k: v for k, v in result.items() if k != "per_image"}}
+    path.write_text(json.dumps(payload, indent=1, default=str) + "\n")
 
 
-def run(args) -> int:
-    from .checkpoint import CheckpointError
-    from .predict import load_model
+def write_worst_sheets(out_dir: Path, dataset, worst) -> list[Path]:
+    """``worst_01.png`` ...: a picture sheet of each kept pair (the images read again)."""
+    from .viz import picture_sheet
 
-    try:
-        model, _ = load_model(args.checkpoint, args.ops)
-    except CheckpointError as exc:
-        raise SystemExit(f"evaluate: {exc}") from None
-    try:
-        dataset = make_dataset(args)
-    except (FileNotFoundError, ValueError) as exc:
-        raise SystemExit(f"evaluate: {exc}") from None
-    if len(dataset) == 0:
-        raise SystemExit(f"evaluate: the {args.dataset} dataset at {args.root} holds no pairs")
-    result = evaluate_model(model, dataset, args.output, worst=args.worst,
-                            gt_range=tuple(args.gt_range) if args.gt_range else None, limit=args.limit)
-    print(f"{args.dataset}: {result['count']} pairs")
-    print(format_metrics(result["metrics"]))
-    if "edge_metrics" in result:
-        em = result["edge_metrics"]
-        print("edges: " + ", ".join(f"{k} {v:.3f}" for k, v in em.items() if isinstance(v, float)))
-    print(f"wrote {args.output}/metrics.json and {args.output}/per_image.csv"
-          + (f" and {args.worst} picture sheets" if args.worst else ""))
-    return 0
+    paths = []
+    for rank, (epe, i, _, pred) in enumerate(worst, 1):
+        s = dataset[i]
+        gt = torch.where(s["valid"], s["disparity"], torch.full_like(s["disparity"], float("nan")))
+        edge = pred.get("edge")
+        paths.append(picture_sheet(out_dir / f"worst_{rank:02d}.png", s["left"], gt[0], pred["disparity"][0],
+                                   None if edge is None else edge[0], title=f"{s['name']}: EPE {epe:.2f} px"))
+    return paths
+
+
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def run_settings(args, dataset_settings: dict, checkpoint: str, model_config: dict) -> dict:
+    """Everything that decides the numbers, for ``metrics.json``."""
+    import edgestereo_ops
+
+    return {
+        **dataset_settings,
+        "gt_range": list(args.gt_range) if args.gt_range else None, "limit": args.limit,
+        "batch_size": args.batch_size, "edge_thresholds": args.edge_thresholds,
+        "checkpoint": os.path.abspath(checkpoint), "checkpoint_sha256": file_sha256(checkpoint),
+        "model": model_config, "ops": args.ops,
+        "ops_native_available": edgestereo_ops.native_available(),
+        "simd": edgestereo_ops.cpu_capability() if edgestereo_ops.native_available() else None,
+        "threads": torch.get_num_threads(), "edgestereo": __version__, "torch": torch.__version__,
+        "python": platform.python_version(), "machine": platform.machine(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "command": " ".join(sys.argv),
+    }

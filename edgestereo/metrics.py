@@ -185,11 +185,18 @@ def _f(p, r):
 
 
 class EdgeMetrics:
-    """Accumulates :func:`edge_match_counts` image by image; ``compute()`` gives ODS and OIS."""
+    """Accumulates :func:`edge_match_counts` image by image; ``compute()`` gives ODS and OIS.
+
+    Streaming: it keeps the per-threshold sums (ODS) and the sums of each image's counts at its
+    own best threshold (OIS), not the images' counts, so memory does not grow with the dataset."""
+
+    KEYS = ("matched_pred", "n_pred", "matched_gt", "n_gt")
 
     def __init__(self, thresholds=99, tolerance: int | None = None, gt_threshold: float = 0.5):
         self.thresholds, self.tolerance, self.gt_threshold = _thresholds(thresholds), tolerance, gt_threshold
-        self.per_image: list[dict] = []
+        self.totals = {k: torch.zeros_like(self.thresholds) for k in self.KEYS}
+        self.ois = dict.fromkeys(self.KEYS, 0.0)
+        self.images = 0
 
     def update(self, pred, gt) -> None:
         """One image, or a batch ``[B, 1, H, W]`` / ``[B, H, W]`` of images."""
@@ -200,22 +207,24 @@ class EdgeMetrics:
             for p, g in zip(pred, gt):
                 self.update(p, g)
             return
-        self.per_image.append(edge_match_counts(pred, gt, self.thresholds, self.tolerance, self.gt_threshold))
+        c = edge_match_counts(pred, gt, self.thresholds, self.tolerance, self.gt_threshold)
+        for k in self.KEYS:
+            self.totals[k] += c[k]
+        i = int(torch.argmax(_f(_ratio(c["matched_pred"], c["n_pred"]), _ratio(c["matched_gt"], c["n_gt"]))))
+        for k in self.KEYS:
+            self.ois[k] += float(c[k][i])
+        self.images += 1
 
     def compute(self) -> dict:
         """``ods``, ``ods_threshold``, ``ods_precision``, ``ods_recall``, ``ois``, ``ois_precision``, ``ois_recall``."""
-        if not self.per_image:
+        if not self.images:
             raise ValueError("EdgeMetrics.compute: no image was added")
-        total = {k: sum(c[k] for c in self.per_image) for k in ("matched_pred", "n_pred", "matched_gt", "n_gt")}
+        total = self.totals
         p = _ratio(total["matched_pred"], total["n_pred"])
         r = _ratio(total["matched_gt"], total["n_gt"])
         f = _f(p, r)
         best = int(torch.argmax(f))  # the first (lowest) threshold among ties
-        ois = {k: 0.0 for k in ("matched_pred", "n_pred", "matched_gt", "n_gt")}
-        for c in self.per_image:
-            i = int(torch.argmax(_f(_ratio(c["matched_pred"], c["n_pred"]), _ratio(c["matched_gt"], c["n_gt"]))))
-            for k in ois:
-                ois[k] += float(c[k][i])
+        ois = self.ois
         op = ois["matched_pred"] / ois["n_pred"] if ois["n_pred"] else 0.0
         orc = ois["matched_gt"] / ois["n_gt"] if ois["n_gt"] else 0.0
         return {

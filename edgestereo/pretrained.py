@@ -37,10 +37,9 @@ def default_checkpoint_info() -> dict:
 def load_model(checkpoint: "str | os.PathLike | None" = None, ops: str = "native"):
     """An :class:`~edgestereo.model.EdgeStereo` in eval mode with the weights of ``checkpoint``
     (a file written by ``edgestereo train``/``demo``), or the shipped weights when ``None``."""
-    from .predict import load_model as _load
+    from .api import load_model as _load
 
-    model, _ = _load(os.fspath(default_checkpoint() if checkpoint is None else checkpoint), ops)
-    return model
+    return _load(checkpoint, ops)
 
 
 def export_weights(run_dir, name: str = DEFAULT_WEIGHTS, weights_dir=None, **info) -> Path:

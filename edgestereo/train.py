@@ -84,11 +84,12 @@ from pathlib import Path
 import torch
 
 from . import distributed as D
-from .checkpoint import CheckpointError, load_checkpoint
-from .config import ConfigError, dump_config, load_config
+from .checkpoint import load_checkpoint
+from .commands.train import add_arguments, run
+from .config import ConfigError, load_config
 from .training.data import StageBatches, StageData, build_dataset
 from .training.log import plot_curves
-from .training.run import (CHECKPOINT_NAME, CONFIG_NAME, LOG_NAME, PLOT_NAME, STAGES, SUMMARY_NAME, Run,
+from .training.run import (CHECKPOINT_NAME, CONFIG_NAME, LOG_NAME, PLOT_NAME, SUMMARY_NAME, Run,
                            TrainingInterrupted)
 from .training.stages import Stepper, constant_init_coarse, make_optimizer, set_stage_mode, stage_parts, zero_init_residual
 from .training.state import Signals
@@ -173,69 +174,14 @@ def _write_summary(run: Run, summary: dict) -> None:
 
 
 # ----------------------------------------------------------------------------- command line
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("-c", "--config", default=None, metavar="NAME|FILE",
-                        help="a YAML config file or a shipped config (paper, tiny_synthetic); default "
-                             "tiny_synthetic, or with --resume the checkpoint's own")
-    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config value (YAML syntax), e.g. --set stage2.lr=0.01 "
-                             "--set data.crop=[64,128]; repeatable")
-    parser.add_argument("-o", "--output", default=None, metavar="DIR",
-                        help="output folder for the checkpoint, CSV log, plot (default runs/<config name>)")
-    parser.add_argument("--resume", action="store_true", help="continue DIR/checkpoint.pt where it stopped")
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing checkpoint in DIR")
-    from edgestereo_ops.registry import BACKENDS
-
-    parser.add_argument("--ops", choices=BACKENDS, default="native",
-                        help="op backend: our native kernels (default) or the pure-torch reference")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
-    parser.add_argument("--max-seconds-per-stage", type=float, default=None, metavar="S",
-                        help="wall-clock cap per stage (iteration counts are the reproducible cap)")
-    parser.add_argument("--stop-after", default=None, metavar="STAGE:ITER",
-                        help="stop after that iteration of that stage, saving a checkpoint (resume later)")
-    parser.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
-
-
-def _stop_after(text):
-    if text is None:
-        return None
-    try:
-        stage, it = (int(x) for x in text.split(":"))
-    except ValueError:
-        raise ConfigError(f"--stop-after: expected STAGE:ITERATION, e.g. 2:100, got {text!r}") from None
-    if stage not in STAGES or it < 1:
-        raise ConfigError(f"--stop-after: expected a stage in 1..3 and an iteration >= 1, got {text!r}")
-    return stage, it
-
-
-def run(args: argparse.Namespace) -> int:
-    try:
-        stop_after = _stop_after(args.stop_after)
-        name = args.config
-        if name is None and args.resume and not args.overrides:
-            config = None  # the checkpoint's own config
-        else:
-            config = load_config(name or "tiny_synthetic", args.overrides)
-        if args.print_config:
-            print(dump_config(config if config is not None else load_config("tiny_synthetic")), end="")
-            return 0
-        output = args.output or os.path.join("runs", Path(name or "tiny_synthetic").stem)
-        train(config, output, ops=args.ops, progress=not args.no_progress,
-              max_seconds_per_stage=args.max_seconds_per_stage, resume=args.resume, overwrite=args.overwrite,
-              stop_after=stop_after)
-        return 0
-    except TrainingInterrupted as e:
-        print(f"edgestereo train: {e}", file=sys.stderr, flush=True)
-        return 0 if e.signum is None else 128 + e.signum
-    except (ConfigError, CheckpointError, ImportError) as e:
-        print(f"edgestereo train: error: {e}", file=sys.stderr, flush=True)
-        return 2
+# The options and their handling are edgestereo.commands.train (also `edgestereo train`).
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m edgestereo.train",
-                                     description=(__doc__ or "").strip().splitlines()[0])
+    from .commands import train as command  # the help page
+
+    parser = argparse.ArgumentParser(prog="python -m edgestereo.train", description=command.__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     add_arguments(parser)
     return run(parser.parse_args(argv))
 

@@ -45,10 +45,8 @@ def picture_sheet(path, left, gt, pred, edge=None, title: str = "", max_disp: fl
     Disparities share one colour scale (the ground truth's range unless ``max_disp``);
     the error map is |pred - gt| over valid ground truth (0 to 5 px, brighter is worse).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure  # no pyplot, no backend switch: a notebook's state stays as it was
 
     gt_a, pred_a = _as_numpy(gt), _as_numpy(pred)
     valid = np.isfinite(gt_a) & (gt_a > 0)
@@ -60,7 +58,9 @@ def picture_sheet(path, left, gt, pred, edge=None, title: str = "", max_disp: fl
     if edge is not None:
         panels.append(("edge map", colorize(edge, 0, 1, cmap="gray")))
     panels.append(("|error| (0-5 px)", colorize(err, 0, 5, cmap="inferno")))
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels), 3.2 * gt_a.shape[0] / gt_a.shape[1] + 0.6))
+    fig = Figure(figsize=(3.2 * len(panels), 3.2 * gt_a.shape[0] / gt_a.shape[1] + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(panels))
     for ax, (name, img) in zip(np.atleast_1d(axes), panels):
         ax.imshow(img)
         ax.set_title(name, fontsize=9)
@@ -70,5 +70,4 @@ def picture_sheet(path, left, gt, pred, edge=None, title: str = "", max_disp: fl
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return Path(path)

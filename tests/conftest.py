@@ -78,3 +78,18 @@ def layouts(t: torch.Tensor, layout: str) -> torch.Tensor:
         assert not view.is_contiguous() or t.shape[-1] <= 1
         return view
     raise ValueError(layout)
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoint(tmp_path_factory):
+    """An untrained tiny-preset checkpoint (max_disp 8, seed 0): for the API, predict and
+    evaluate tests, whose checks do not depend on the weights being trained."""
+    from edgestereo.checkpoint import save_checkpoint
+    from edgestereo.model import EdgeStereo, tiny_config
+
+    torch.manual_seed(0)
+    config = tiny_config(max_disp=8)
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.pt"
+    save_checkpoint(path, {"config": {**config, "blocks": list(config["blocks"])},
+                           "model": EdgeStereo(**config).state_dict()})
+    return path

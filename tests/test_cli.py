@@ -145,10 +145,9 @@ def test_help_and_version(capsys):
     with pytest.raises(SystemExit) as exc:
         main(["--version"])
     assert exc.value.code == 0 and __version__ in capsys.readouterr().out
-    parser = build_parser()
     for name in COMMANDS:
         with pytest.raises(SystemExit) as exc:
-            parser.parse_args([name, "--help"])
+            build_parser(name).parse_args([name, "--help"])
         assert exc.value.code == 0
         assert "usage: edgestereo " + name in capsys.readouterr().out
 
@@ -173,3 +172,145 @@ def test_demo_splits_its_budget_by_planned_work(tmp_path):
     assert main(["demo", "-o", str(out), *SHORT, "--set", "stage3.iterations=0"]) == 0  # a skipped stage is fine
     info = json.loads((out / "report.json").read_text())
     assert np.isfinite(info["stage_epe"]["2"]) and np.isfinite(info["network"]["epe"])
+
+
+# ----------------------------------------------------------------------------- predict: inputs and outputs
+
+def _write_pair(folder, left_name, right_name, seed, size=(24, 40)):
+    s = SyntheticStereo(1, height=size[0], width=size[1], seed=seed)[0]
+    for view, name in (("left", left_name), ("right", right_name)):
+        path = folder / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_image(path, (s[view].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8))
+
+
+def test_predict_names_never_collide(demo_dir, tmp_path):
+    # A Middlebury-style list: every left image is im0.png. Relative to the list's folder, with a
+    # third (ground-truth) column, and one pair listed twice.
+    data = tmp_path / "MiddEval3"
+    for scene, seed in (("Adirondack", 1), ("Piano", 2)):
+        _write_pair(data / scene, "im0.png", "im1.png", seed)
+    listing = data / "list.txt"
+    listing.write_text("Adirondack/im0.png Adirondack/im1.png Adirondack/disp0GT.pfm\n"
+                       "# a comment\nPiano/im0.png Piano/im1.png\nPiano/im0.png Piano/im1.png\n")
+    out = tmp_path / "out"
+    assert main(["predict", "--list", str(listing), "--checkpoint", str(demo_dir / "checkpoint.pt"),
+                 "-o", str(out), "--formats", "pfm"]) == 0
+    written = sorted(p.relative_to(out).as_posix() for p in out.rglob("*.pfm"))
+    assert written == ["Adirondack/im0_disp.pfm", "Piano/im0_line3_disp.pfm", "Piano/im0_line4_disp.pfm"]
+    # The same list from elsewhere, paths relative to --root.
+    moved = tmp_path / "elsewhere.txt"
+    moved.write_text("Piano/im0.png Piano/im1.png\n")
+    assert main(["predict", "--list", str(moved), "--root", str(data), "--checkpoint",
+                 str(demo_dir / "checkpoint.pt"), "-o", str(tmp_path / "out2"), "--formats", "pfm"]) == 0
+    np.testing.assert_array_equal(read_pfm(tmp_path / "out2" / "im0_disp.pfm"),
+                                  read_pfm(out / "Piano" / "im0_line3_disp.pfm"))
+
+
+def test_predict_kitti_folders_and_submission(demo_dir, tmp_path):
+    left, right = tmp_path / "image_2", tmp_path / "image_3"
+    for i, frame in ((0, "10"), (0, "11"), (1, "10")):
+        _write_pair(tmp_path, f"image_2/{i:06d}_{frame}.png", f"image_3/{i:06d}_{frame}.png", 10 * i + int(frame))
+    ckpt = str(demo_dir / "checkpoint.pt")
+    out = tmp_path / "pred"
+    assert main(["predict", str(left), str(right), "--checkpoint", ckpt, "-o", str(out), "--formats", "png"]) == 0
+    assert sorted(p.name for p in out.glob("*.png")) == ["000000_10_disp.png", "000001_10_disp.png"]  # no _11
+    assert main(["predict", str(left), str(right), "--checkpoint", ckpt, "-o", str(tmp_path / "all"),
+                 "--formats", "png", "--all-frames"]) == 0
+    assert len(list((tmp_path / "all").glob("*.png"))) == 3
+    sub = tmp_path / "submission"
+    assert main(["predict", str(left), str(right), "--checkpoint", ckpt, "-o", str(sub), "--kitti-submission"]) == 0
+    assert sorted(p.relative_to(sub).as_posix() for p in sub.rglob("*") if p.is_file()) == \
+        ["disp_0/000000_10.png", "disp_0/000001_10.png"]
+    disp, valid = read_kitti_disparity(sub / "disp_0" / "000000_10.png")
+    assert disp.shape == (24, 40) and valid.all()  # dense: every pixel has a prediction
+    assert _png(sub / "disp_0" / "000000_10.png").dtype in (np.uint16, np.int32)
+    with pytest.raises(SystemExit, match="not a KITTI frame"):  # named so before anything is predicted
+        main(["predict", str(left), str(right), "--checkpoint", ckpt, "-o", str(sub), "--kitti-submission",
+              "--all-frames"])
+
+
+def _list(folder, *lines):  # a pair list in folder
+    path = folder / "pairs.txt"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_predict_skip_errors_and_formats(demo_dir, tmp_path, capsys):
+    _write_pair(tmp_path, "good/l.png", "good/r.png", 3)
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "l.png").write_bytes(b"not an image")
+    listing = _list(tmp_path, "bad/l.png good/r.png", "good/l.png good/r.png")
+    args = ["predict", "--list", str(listing), "--checkpoint", str(demo_dir / "checkpoint.pt"), "-o", str(tmp_path / "o")]
+    with pytest.raises(SystemExit, match=r"pairs.txt:1: .*bad/l.png"):  # without --skip-errors: stops, naming it
+        main(args)
+    assert main(args + ["--skip-errors", "--formats", "pfm,edge"]) == 1  # reported, the rest predicted
+    assert "bad/l.png" in capsys.readouterr().err
+    assert sorted(p.relative_to(tmp_path / "o").as_posix() for p in (tmp_path / "o").rglob("*") if p.is_file()) == \
+        ["errors.txt", "good/l_disp.pfm", "good/l_edge.png"]
+    assert "pairs.txt:1" in (tmp_path / "o" / "errors.txt").read_text()
+    with pytest.raises(SystemExit):
+        main(args + ["--formats", "png,jpeg"])
+
+
+def test_colour_range_covers_full_resolution_disparities(tmp_path):
+    from edgestereo.api import disparity_range
+    from edgestereo.commands.predict import write_outputs
+
+    config = {"max_disp": 16}  # correlation at 1/2 resolution: disparities up to 32 px at full resolution
+    ramp = np.tile(np.linspace(0, disparity_range(config), 65, dtype=np.float32), (4, 1))
+    write_outputs(tmp_path, "ramp", {"disparity": ramp}, ("color",), disparity_range(config))
+    colour = _png(tmp_path / "ramp_disp_color.png")[0].astype(int)
+    upper = colour[33:]  # 16..32 px: each a colour of its own, none saturated
+    assert len({tuple(c) for c in upper}) == len(upper)
+    assert disparity_range(config) == 32
+
+
+# ----------------------------------------------------------------------------- the command line itself
+
+def _run_python(code: str) -> str:
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return result.stdout
+
+
+def test_help_and_version_import_no_torch():
+    # What keeps `edgestereo --help` / `--version` well under 0.5 s (bench/cli_startup.py measures it).
+    code = """
+import sys
+from edgestereo.cli import main
+for argv in (["--version"], ["--help"], ["predict", "--help"], ["evaluate", "--help"], ["train", "--help"],
+             ["demo", "--help"]):
+    try:
+        main(argv)
+    except SystemExit as e:
+        assert e.code == 0, argv
+    heavy = [m for m in ("torch", "numpy", "edgestereo_ops") if m in sys.modules]
+    assert not heavy, (argv, heavy)
+print("ok")
+"""
+    assert _run_python(code).strip().endswith("ok")
+
+
+def test_every_option_has_help_and_each_command_says_what_it_writes():
+    import argparse
+
+    for name in COMMANDS:
+        parser = build_parser(name)
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[name]
+        for action in sub._actions:
+            assert action.help and action.help != argparse.SUPPRESS, f"{name} {action.option_strings or action.dest}"
+        if name != "bench":  # bench prints its table (and --json FILE)
+            assert "Writes" in sub.description, name
+
+
+def test_python_m_edgestereo():
+    result = subprocess.run([sys.executable, "-m", "edgestereo", "--version"], capture_output=True, text=True)
+    assert result.returncode == 0 and result.stdout.strip() == f"edgestereo {__version__}"
+
+
+def test_ops_choices_are_the_registry_backends():
+    from edgestereo.commands import OPS_BACKENDS
+    from edgestereo_ops.registry import BACKENDS
+
+    assert tuple(OPS_BACKENDS) == tuple(BACKENDS)

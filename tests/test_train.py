@@ -10,6 +10,7 @@ import copy
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -295,8 +296,8 @@ def test_data_error_saves_a_checkpoint(tmp_path, capsys, monkeypatch):
 
 # ----------------------------------------------------------------------------- end to end, resume
 
-def test_three_stages_end_to_end_and_exact_resume(tmp_path):
-    cfg = small_config()
+def test_three_stages_end_to_end_and_exact_resume(tmp_path, capsys):
+    cfg = small_config("val.every=2")
     straight = train(cfg, tmp_path / "a", progress=False)
     for k in (1, 2, 3):
         r = straight["stages"][k]
@@ -319,10 +320,29 @@ def test_three_stages_end_to_end_and_exact_resume(tmp_path):
     png = Path(straight["plot"]).read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     rows = csv_rows(straight["log_csv"])
-    assert [(r["kind"], r["stage"], r["iteration"]) for r in rows] == (
-        [("train", "1", str(i)) for i in (1, 2, 3)] + [("val", "1", "3")]
-        + [("train", "2", str(i)) for i in (1, 2, 3, 4)] + [("val", "2", "4")]
-        + [("train", "3", str(i)) for i in (1, 2, 3)] + [("val", "3", "3")])
+    t = lambda stage, *its: [("train", str(stage), str(i)) for i in its]  # noqa: E731
+    assert [(r["kind"], r["stage"], r["iteration"]) for r in rows] == (  # val.every=2: val_step rows
+        t(1, 1, 2) + [("val_step", "1", "2")] + t(1, 3) + [("val", "1", "3")]
+        + t(2, 1, 2) + [("val_step", "2", "2")] + t(2, 3, 4) + [("val", "2", "4")]
+        + t(3, 1, 2) + [("val_step", "3", "2")] + t(3, 3) + [("val", "3", "3")])
+    printed = capsys.readouterr().out
+    for stage in (1, 2, 3):  # the run-time estimate at each stage's start
+        assert re.search(rf"stage {stage}: \S+ s per iteration \(iterations 2-\d\): about .* for "
+                         rf"{cfg[f'stage{stage}']['iterations']} iterations", printed), printed
+    assert "stage 2 iteration 2: validation EPE" in printed
+    # One checkpoint per finished stage, and the best validation of stages 2-3 (weights only).
+    from edgestereo.api import load_checkpoint_model
+
+    out = tmp_path / "a"
+    stage2 = load_checkpoint(out / "checkpoint_stage2.pt")
+    assert (stage2["stage"], stage2["stage_done"]) == (2, True)
+    assert not torch.equal(stage2["model"]["stem.conv1_1.0.weight"], straight["model"].state_dict()["stem.conv1_1.0.weight"])
+    assert_same_weights(load_checkpoint(out / "checkpoint_stage3.pt")["model"], straight["model"].state_dict())
+    vals = [r for r in rows if r["kind"] in ("val", "val_step") and r["stage"] != "1"]
+    best_row = min(vals, key=lambda r: float(r["val_epe"]))
+    best_model, best = load_checkpoint_model(out / "checkpoint_best.pt")
+    assert (best["best"]["stage"], best["best"]["iteration"]) == (int(best_row["stage"]), int(best_row["iteration"]))
+    assert f"{best['best']['val_epe']:.6g}" == best_row["val_epe"]
     assert json.loads(Path(straight["summary"]).read_text())["stages"]["2"]["val_epe"] == straight["stages"][2]["val_epe"]
 
     # Interrupted mid-stage 2 (momentum buffers live), then resumed: bitwise the same weights,
@@ -491,3 +511,37 @@ def test_ddp_two_processes_equal_single_process_micro_batches(tmp_path):
     init = EdgeStereo(**model_config(cfg), ops="reference").state_dict()
     for part in ("stem.", "edge.", "matching.", "rp1."):  # every stage moved its weights
         assert any(not torch.equal(init[k], ref[k]) for k in ref if k.startswith(part)), part
+
+
+def test_tensorboard_log_and_stale_checkpoints(tmp_path, monkeypatch):
+    import types
+
+    scalars = []
+
+    class FakeWriter:  # the SummaryWriter interface the log uses (the tensorboard package is optional)
+        def __init__(self, log_dir):
+            self.log_dir = log_dir
+
+        def add_scalar(self, tag, value, global_step):
+            scalars.append((tag, value, global_step))
+
+        def close(self):
+            scalars.append("closed")
+
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", types.SimpleNamespace(SummaryWriter=FakeWriter))
+    cfg = small_config("stage1.iterations=1", "stage2.iterations=2", "stage3.iterations=0", "train.tensorboard=true")
+    train(cfg, tmp_path, progress=False)
+    tags = {s[0] for s in scalars if s != "closed"}
+    assert {"train/loss", "train/lr", "val/val_epe", "val/const_epe"} <= tags and scalars[-1] == "closed"
+    assert ("val/val_epe", pytest.approx(load_checkpoint(tmp_path / "checkpoint_best.pt")["best"]["val_epe"]), 3) in \
+        [s for s in scalars if s != "closed"]  # step 3: stage 1's one iteration + stage 2's two
+    monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)  # not installed
+    with pytest.raises(ConfigError, match="train.tensorboard: true needs the tensorboard package"):
+        train(cfg, tmp_path / "b", progress=False)
+    # A previous run's stage and best checkpoints are not replaced silently either.
+    (tmp_path / CHECKPOINT_NAME).unlink()
+    with pytest.raises(CheckpointError, match="checkpoint_best.pt: a checkpoint exists"):
+        train(small_config("stage1.iterations=1", "stage2.iterations=0", "stage3.iterations=0"), tmp_path, progress=False)
+    train(small_config("stage1.iterations=1", "stage2.iterations=0", "stage3.iterations=0"), tmp_path,
+          progress=False, overwrite=True)
+    assert not (tmp_path / "checkpoint_best.pt").exists() and not (tmp_path / "checkpoint_stage2.pt").exists()

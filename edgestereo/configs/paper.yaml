@@ -6,6 +6,10 @@
 #
 # Run: edgestereo train --config paper --set data.stereo.root=/data/FlyingThings3D \
 #        --set data.val.root=/data/FlyingThings3D --set data.edge.root=/data/HED-BSDS -o runs/paper
+#
+# Run time: weeks on a 2-core CPU (about 18 s per stage-2 iteration estimated from the full
+# model's forward time in the README, so about six weeks for stage 2 alone); each stage prints
+# its own estimate from its first iterations. Use a GPU or many machines (torchrun, README).
 
 seed: 0                           # [ours] model init, data order and augmentation draws
 
@@ -27,11 +31,11 @@ data:
     name: edge                    # edge (EdgeDataset) | synthetic (the edge view of synthetic scenes)
     root: null
     list_file: train_pair.lst
-  val:                            # evaluated after each stage
-    name: flyingthings3d
+  val:                            # evaluated after each stage (and every val.every iterations)
+    name: flyingthings3d          # the defaults are edgestereo evaluate's (edgestereo/protocol.py): one number per checkpoint
     root: null
     split: test
-    pass_name: clean
+    pass_name: final              # [ours] the pass the field reports
     protocol: 2                   # [ours] pixels with ground truth < 192 (the model's 2 x 96 range)
   crop: [321, 513]                # [paper] random crop, height x width
   scale_range: [0.5, 2.0]         # [paper] random scaling
@@ -96,9 +100,11 @@ train:
   threads: null                   # torch threads per process (null = torch's default: the cores, or OMP_NUM_THREADS)
   zero_init_residual: false       # true: zero the last conv of each residual-pyramid step (starts as identity); false = default init
   constant_init_coarse: false     # true: the decoder's disp_{s0} starts as the constant prediction (zero weights, mean bias)
+  tensorboard: false              # true: also log to OUTPUT/tensorboard (needs the tensorboard package)
 
 val:
   batch_size: 1
   max_pairs: null                 # evaluate the first N pairs of data.val (null = all)
   edge_thresholds: 99             # thresholds of the edge ODS/OIS
   gt_range: null                  # [lo, hi]: score only pixels with lo <= gt < hi
+  every: 0                        # also validate every N iterations of a stage (0: only at each stage's end)

@@ -49,7 +49,9 @@ def _protocol2_valid(disparity: np.ndarray, valid: np.ndarray) -> np.ndarray:
 class FlyingThings3D(FileStereoDataset):
     """FlyingThings3D pairs of one split (``"train"`` or ``"test"``) and pass (``"clean"`` or ``"final"``)."""
 
-    def __init__(self, root, split: str = "train", pass_name: str = "clean", protocol: int | None = None):
+    def __init__(self, root, split: str = "train", pass_name: str = "clean", protocol: int | None = None,
+                 progress=None):
+        """``progress``: wraps the records read by protocol 1's scan (e.g. ``tqdm``), to show it."""
         splits = {"train": "TRAIN", "test": "TEST"}
         if split not in splits:
             raise ValueError(f"split: expected one of {tuple(splits)}, got {split!r}")
@@ -81,7 +83,8 @@ class FlyingThings3D(FileStereoDataset):
         self.protocol = protocol
         self.dropped: list[str] = []
         if protocol == 1:
-            keep = [_protocol1_keeps(*read_sceneflow_disparity(r.disparity)) for r in self.records]
+            scan = self.records if progress is None else progress(self.records)
+            keep = [_protocol1_keeps(*read_sceneflow_disparity(r.disparity)) for r in scan]
             self.dropped = [r.name for r, k in zip(self.records, keep) if not k]
             self.records = [r for r, k in zip(self.records, keep) if k]
             if not self.records:

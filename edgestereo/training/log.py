@@ -1,9 +1,11 @@
-"""Training logs: the CSV log (``train_log.csv``) and the plot of its curves."""
+"""Training logs: the CSV log (``train_log.csv``), the optional TensorBoard log, the run-time
+estimate, and the plot of the curves."""
 from __future__ import annotations
 
 import csv
 import math
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +38,90 @@ class CsvLog:
             csv.DictWriter(f, self.columns, extrasaction="ignore").writerow(
                 {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
 
+    def close(self) -> None:
+        pass  # every row is written and closed at once
+
+
+class TensorBoardLog:
+    """The rows of the CSV log as TensorBoard scalars (``train/<term>``, ``val/<metric>``) at the
+    global step; ``writer`` is a ``torch.utils.tensorboard.SummaryWriter``."""
+
+    SKIP = ("kind", "stage", "iteration", "step", "wall_s")
+
+    def __init__(self, writer):
+        self.writer = writer
+
+    def write(self, row: dict) -> None:
+        group = "train" if row["kind"] == "train" else "val"
+        for k, v in row.items():
+            if k not in self.SKIP and isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+                self.writer.add_scalar(f"{group}/{k}", v, global_step=int(row["step"]))
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+def tensorboard_log(folder: Path) -> TensorBoardLog:
+    """``train.tensorboard: true``: a :class:`TensorBoardLog` into ``folder``, or a clear error
+    when the ``tensorboard`` package is missing."""
+    from ..config import ConfigError
+
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ConfigError("train.tensorboard: true needs the tensorboard package (pip install tensorboard), "
+                          "or set it to false") from None
+    return TensorBoardLog(SummaryWriter(log_dir=str(folder)))
+
+
+class RunEstimate:
+    """How long a stage will take, from the time per iteration over its first few iterations
+    (the first one left out: it warms up caches and allocators)."""
+
+    def __init__(self, start: int, iterations: int, window: int = 5):
+        self.start, self.iterations = start, iterations
+        self.window = min(window, iterations - start - 1)  # iterations timed after the first
+        self.t_first = None
+        self.per_iteration = None
+
+    def add(self, iteration: int, now: float) -> bool:
+        """Call after each iteration; True once, when the estimate is ready."""
+        if self.window < 1 or self.per_iteration is not None:
+            return False
+        if iteration == self.start + 1:
+            self.t_first = now
+            return False
+        if iteration == self.start + 1 + self.window:
+            self.per_iteration = (now - self.t_first) / self.window
+            return True
+        return False
+
+    def describe(self, cap: float | None, elapsed: float) -> str:
+        """"1.20 s per iteration (iterations 2-6): about 4 h 10 min for 12,500 iterations (done about
+        15:40), validation not counted" (the elapsed time and the cap taken into account)."""
+        total = elapsed + self.per_iteration * (self.iterations - self.start - 1 - self.window)
+        capped = cap is not None and total > cap
+        seconds = min(total, cap) if capped else total
+        lo, hi = self.start + 2, self.start + 1 + self.window
+        end = time.strftime("%Y-%m-%d %H:%M", time.localtime(time.time() + seconds - elapsed))
+        return (f"{self.per_iteration:.3g} s per iteration (iterations {lo}-{hi}): about {duration(seconds)} "
+                f"for {self.iterations:,} iterations" + (f" (capped at {duration(cap)})" if capped else "")
+                + f", done about {end}, validation not counted")
+
+
+def duration(seconds: float) -> str:
+    """``42 s``, ``7 min``, ``3 h 05 min``, ``12 days 4 h``."""
+    s = max(0.0, float(seconds))
+    if s < 90:
+        return f"{s:.0f} s"
+    if s < 5400:
+        return f"{s / 60:.0f} min"
+    if s < 2 * 86400:
+        h, m = divmod(int(round(s / 60)), 60)
+        return f"{h} h {m:02d} min"
+    d, h = divmod(int(round(s / 3600)), 24)
+    return f"{d} days {h} h"
+
 
 def plot_curves(csv_path, png_path) -> Path:
     """Training curves from the CSV log: losses, fine-scale L1 and edge loss, lr, validation EPE."""
@@ -47,6 +133,7 @@ def plot_curves(csv_path, png_path) -> Path:
     num = lambda r, k: float(r[k]) if r.get(k) not in (None, "") else math.nan  # noqa: E731
     train_rows = [r for r in rows if r["kind"] == "train"]
     val_rows = [r for r in rows if r["kind"] == "val"]
+    step_rows = [r for r in rows if r["kind"] in ("val_step", "val")]
     fig = Figure(figsize=(11, 7), dpi=100)
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2)
@@ -74,7 +161,13 @@ def plot_curves(csv_path, png_path) -> Path:
     if train_rows and any(num(r, "loss") > 0 for r in train_rows):
         axes[0, 0].set_yscale("log")
     ax = axes[1, 1]
-    if val_rows:
+    if len(step_rows) > len(val_rows):  # val.every: the validation EPE over the steps
+        ax.plot([num(r, "step") for r in step_rows], [num(r, "val_epe") for r in step_rows], "o-", label="model")
+        ax.plot([num(r, "step") for r in step_rows], [num(r, "const_epe") for r in step_rows], "--",
+                label="constant prediction")
+        ax.set_xlabel("step")
+        ax.legend(fontsize=7)
+    elif val_rows:
         labels = [f"after stage {r['stage']}" for r in val_rows]
         xs = np.arange(len(val_rows))
         ax.bar(xs - 0.2, [num(r, "val_epe") for r in val_rows], 0.4, label="model")

@@ -15,10 +15,10 @@ from torch.utils.data import DataLoader
 
 from .. import distributed as D
 from ..checkpoint import CheckpointError, is_checkpoint, load_checkpoint, save_checkpoint
-from ..config import ConfigError, diff_configs, dump_config, model_config
+from ..config import ConfigError, diff_configs, dump_config, load_config, model_config
 from ..model import EdgeStereo
 from .data import StageBatches, build_dataset, stage_loader
-from .log import CsvLog, columns
+from .log import CsvLog, RunEstimate, columns, tensorboard_log
 from .stages import Stepper, constant_init_coarse, set_stage_mode, zero_init_residual
 from .state import StopReason, agree_on_stop, rng_state, set_rng_state
 from .validation import evaluate, mean_disparity
@@ -26,6 +26,15 @@ from .validation import evaluate, mean_disparity
 STAGES = (1, 2, 3)
 CHECKPOINT_NAME, LOG_NAME, PLOT_NAME = "checkpoint.pt", "train_log.csv", "training_curves.png"
 CONFIG_NAME, SUMMARY_NAME = "config.yaml", "summary.json"
+BEST_NAME, TENSORBOARD_DIR = "checkpoint_best.pt", "tensorboard"
+
+
+def stage_checkpoint_name(stage: int) -> str:
+    """The checkpoint kept at the end of ``stage`` (the whole state then, resumable)."""
+    return f"checkpoint_stage{stage}.pt"
+
+
+CHECKPOINT_NAMES = (CHECKPOINT_NAME, BEST_NAME, *(stage_checkpoint_name(k) for k in STAGES))
 STATE_VERSION = 1
 # Config keys that may differ when resuming (they change neither the data stream nor the maths).
 RESUMABLE_CHANGES = {"data.workers", "train.log_every", "train.checkpoint_every", "train.micro_batches", "train.threads",
@@ -87,6 +96,8 @@ class Run:
         self.elapsed: dict = {}
         self.done_iterations: dict = {}
         self.constant = None
+        self.best: dict | None = None  # the best validation so far (stages 2-3): val_epe, stage, iteration
+        self.logs: list = []  # CsvLog (rank 0), and a TensorBoard log with train.tensorboard
         self._datasets: dict = {}
         self._samplers: dict = {}
 
@@ -109,7 +120,7 @@ class Run:
             "schedule": None if stepper is None else stepper.schedule.state_dict(),
             "rng": rng_state(), "data_state": self._data_state(stage, iteration), "results": self.results,
             "elapsed": self.elapsed, "done_iterations": self.done_iterations, "constant": self.constant,
-            "world_size": self.dist.world_size, "ops": self.ops,
+            "world_size": self.dist.world_size, "ops": self.ops, "best": self.best,
         }
 
     def _data_state(self, stage: int, iteration: int) -> dict:
@@ -214,8 +225,13 @@ class Run:
         row = dict(zip(names, vec.tolist()))
         row.update(kind="train", stage=st.number, iteration=it, step=self.step_offset(st.number) + it, lr=lr,
                    pairs_per_s=window.pairs_per_s(st.s["batch_size"], now), wall_s=elapsed)
+        self.write_row(row)
+
+    def write_row(self, row: dict) -> None:
+        """One row of every log (the CSV, TensorBoard), on rank 0."""
         if self.dist.is_main:
-            self.csv.write(row)
+            for log in self.logs:
+                log.write(row)
 
     def loop(self, st: Stage, signals, t0: float):
         """Steps from ``st.start`` to the end of the stage or a stop; returns
@@ -224,6 +240,8 @@ class Run:
         window, running, it = Window(), None, st.start
         reason, signum = StopReason.NONE, None
         bar = self.progress_bar(st)
+        estimate = RunEstimate(st.start, st.iterations)
+        every = self.cfg["val"]["every"]
         batches = iter(st.loader)
         try:
             while (batch := self.next_batch(st, batches, it)) is not None:
@@ -244,6 +262,12 @@ class Run:
                 if it % log_every == 0 or it == st.iterations or reason is StopReason.TIME_CAP:
                     self.log_row(st, window, it, lr, elapsed, now)
                     window = Window()
+                if estimate.add(it, now):
+                    self.say(f"stage {st.number}: {estimate.describe(st.cap, st.elapsed_before + now - t0)}", bar)
+                # Also on a signal or stop_after (a resumed run then logs the same rows); not where
+                # the stage ends (its end validates).
+                if every and it % every == 0 and it < st.iterations and reason is not StopReason.TIME_CAP:
+                    self.validate(st.number, it, "val_step", bar)
                 self.elapsed[st.number] = elapsed
                 if reason is not StopReason.NONE:
                     break
@@ -274,17 +298,40 @@ class Run:
                "final_loss": running, "edge_loss_in_stage3": st.edge_loss_on if stage == 3 else None}
         self.finish_stage(stage, res)
 
-    def finish_stage(self, stage: int, res: dict) -> None:
+    def say(self, msg: str, bar=None) -> None:
+        """A log line on rank 0, above the progress bar if one is drawn."""
+        if not self.dist.is_main:
+            return
+        if bar is not None:
+            bar.write(msg, file=sys.stdout)
+        else:
+            print(msg, flush=True)
+
+    def validate(self, stage: int, iteration: int, kind: str, bar=None) -> dict:
+        """Validation on rank 0 (shared with every rank): its log row, its line and, in stages
+        2-3, ``checkpoint_best.pt`` when the EPE is the best so far. ``kind``: "val" (a stage's
+        end) or "val_step" (every ``val.every`` iterations)."""
         if self.constant is None:
             self.constant = mean_disparity(self.dataset("data.stereo"), self.cfg["data"]["constant_pairs"])
-        if self.dist.is_main:
-            res.update(evaluate(self.model, self.dataset("data.val"), self.constant, self.cfg))
+        res = evaluate(self.model, self.dataset("data.val"), self.constant, self.cfg) if self.dist.is_main else {}
         res = self._broadcast(res)
+        self.write_row({"kind": kind, "stage": stage, "iteration": iteration,
+                        "step": self.step_offset(stage) + iteration, "wall_s": self.elapsed.get(stage),
+                        **{k: res.get(k) for k in ("val_epe", "val_d3", "const_epe", "edge_ods")}})
+        if kind == "val_step":
+            self.say(f"stage {stage} iteration {iteration}: validation EPE {res['val_epe']:.3f} px, "
+                     f">3px {res['val_d3']:.1f} % (constant: {res['const_epe']:.3f} px)", bar)
+        if stage > 1 and (self.best is None or res["val_epe"] < self.best["val_epe"]):
+            self.best = {"val_epe": res["val_epe"], "stage": stage, "iteration": iteration}
+            if self.dist.is_main:  # weights only: predict / evaluate read it
+                save_checkpoint(self.out / BEST_NAME, {"config": self.model_cfg, "model": self.model.state_dict(),
+                                                       "train_config": self.cfg, "best": self.best,
+                                                       "validation": res})
+        return res
+
+    def finish_stage(self, stage: int, res: dict) -> None:
+        res.update(self.validate(stage, res["iterations"], "val"))
         self.results[stage] = res
-        if self.dist.is_main:
-            self.csv.write({"kind": "val", "stage": stage, "iteration": res["iterations"],
-                            "step": self.step_offset(stage) + res["iterations"], "wall_s": res["seconds"],
-                            **{k: res.get(k) for k in ("val_epe", "val_d3", "const_epe", "edge_ods")}})
         early = f" (time cap: {res['iterations']}/{res['planned_iterations']} iterations)" if res["stopped_early"] else ""
         edge = f", edge ODS {res['edge_ods']:.3f} OIS {res['edge_ois']:.3f}" if "edge_ods" in res else ""
         note = " (disparity branch not trained yet)" if stage == 1 else ""
@@ -292,6 +339,8 @@ class Run:
                  f"{note}, >3px {res['val_d3']:.1f} %{edge} on {res['val_pairs']} held-out pairs | constant "
                  f"prediction ({self.constant:.2f} px): EPE {res['const_epe']:.3f} px, >3px {res['const_d3']:.1f} %")
         self.save(stage, res["iterations"], True)
+        if self.dist.is_main:  # the stage's weights stay when the next stage trains on
+            save_checkpoint(self.out / stage_checkpoint_name(stage), self.state(stage, res["iterations"], True))
 
     def _broadcast(self, res: dict) -> dict:
         if not self.dist.enabled:
@@ -310,19 +359,26 @@ class Run:
             state = load_checkpoint(self.ckpt, expected_config=self.model_cfg)
             if state.get("state_version") != STATE_VERSION or "train_config" not in state:
                 raise CheckpointError(f"{self.ckpt}: holds model weights but no training state to resume from")
-            changed = [k for k in diff_configs(state["train_config"], self.cfg) if k not in RESUMABLE_CHANGES]
+            # Merged over today's defaults: a key added since the checkpoint was written is no change.
+            changed = [k for k in diff_configs(load_config(state["train_config"]), self.cfg)
+                       if k not in RESUMABLE_CHANGES]
             if changed:
                 raise ConfigError(f"--resume: the config differs from the checkpoint's in {', '.join(changed)}; "
                                   f"resume with the same settings (without --config the checkpoint's are used) "
                                   f"or train into a new output folder")
             return state
-        if self.ckpt.exists():
-            if not is_checkpoint(self.ckpt):
-                raise CheckpointError(f"{self.ckpt}: exists and is not a readable edgestereo checkpoint; "
+        for path in (self.out / name for name in CHECKPOINT_NAMES):
+            if not path.exists():
+                continue
+            if not is_checkpoint(path):
+                raise CheckpointError(f"{path}: exists and is not a readable edgestereo checkpoint; "
                                       f"not overwriting it (move it away, or choose another output folder)")
             if not overwrite:
-                raise CheckpointError(f"{self.ckpt}: a checkpoint exists; continue it with --resume, replace it "
+                raise CheckpointError(f"{path}: a checkpoint exists; continue it with --resume, replace it "
                                       f"with --overwrite, or choose another output folder (-o)")
+        if self.dist.is_main and overwrite:  # none of the previous run's checkpoints may pass for this one's
+            for path in (self.out / name for name in CHECKPOINT_NAMES[1:]):
+                path.unlink(missing_ok=True)
         return None
 
     def build_model(self, state: dict | None) -> tuple:
@@ -353,6 +409,7 @@ class Run:
         self.elapsed = {int(k): v for k, v in state["elapsed"].items()}
         self.done_iterations = {int(k): v for k, v in state["done_iterations"].items()}
         self.constant = state["constant"]
+        self.best = state.get("best")
         set_rng_state(state["rng"])
         return (state["stage"], state["iteration"], state["stage_done"])
 
@@ -367,9 +424,11 @@ class Run:
                 st, i = int(row["stage"]), int(row["iteration"])
                 if row["kind"] == "val":
                     return st < pos[0] or (st == pos[0] and pos[2])
-                return (st, i) <= pos[:2]
+                return (st, i) <= pos[:2]  # train and val_step rows
 
-            self.csv = CsvLog(self.out / LOG_NAME, columns(list(self.model.scales)), keep if resumed else None)
+            self.logs = [CsvLog(self.out / LOG_NAME, columns(list(self.model.scales)), keep if resumed else None)]
+            if self.cfg["train"]["tensorboard"]:
+                self.logs.append(tensorboard_log(self.out / TENSORBOARD_DIR))
         D.barrier(self.dist)
         if resumed:
             where = "done" if position[2] else f"iteration {position[1]}"
@@ -386,6 +445,13 @@ class Run:
         state = self.resume_state(resume, overwrite)
         position = self.build_model(state)
         self.open_log(position, state is not None)
+        try:
+            return self.run_stages(position, state, signals)
+        finally:
+            for log in self.logs:
+                log.close()
+
+    def run_stages(self, position: tuple, state: dict | None, signals) -> dict:
         for stage in STAGES:
             if stage < position[0] or (stage == position[0] and position[2]):
                 continue

@@ -1,47 +1,30 @@
 """Validation during training: the model's disparity (and edge) metrics on the held-out
-set against the constant prediction."""
+set against the constant prediction, computed by the same streaming evaluation as
+``edgestereo evaluate`` (:func:`edgestereo.evaluate.evaluate_model`), so that one checkpoint
+gets the same numbers from both."""
 from __future__ import annotations
 
-import torch
-from torch.utils.data import DataLoader
-
+from .. import accumulators as A
 from ..config import ConfigError
-from ..losses import resize_to_scale
-from ..metrics import DisparityMetrics, EdgeMetrics
+from ..evaluate import evaluate_model
 from ..model import EdgeStereo
 
 
-@torch.no_grad()
 def evaluate(model: EdgeStereo, dataset, constant: float, cfg: dict) -> dict:
-    """Disparity metrics of ``model`` (eval mode) and of the constant prediction over ``dataset``,
-    plus edge ODS/OIS when the samples have edge ground truth and the model an edge branch."""
-    modes = {m: m.training for m in model.modules()}
-    model.eval()
+    """Disparity metrics of ``model`` (eval mode; its modes are restored) and of the constant
+    prediction over ``dataset``, plus edge ODS/OIS when the samples have edge ground truth and
+    the model an edge branch."""
     v = cfg["val"]
     rng = None if v["gt_range"] is None else tuple(v["gt_range"])
-    ours, const = DisparityMetrics(rng), DisparityMetrics(rng)
-    edges = None
-    if v["max_pairs"] is not None and v["max_pairs"] < len(dataset):
-        dataset = torch.utils.data.Subset(dataset, range(v["max_pairs"]))
-    loader = DataLoader(dataset, batch_size=v["batch_size"], shuffle=False, num_workers=0)
-    try:
-        for batch in loader:
-            out = model(batch["left"], batch["right"])
-            gt, valid = batch["disparity"], batch["valid"]
-            ours.update(out["disparity"], gt, valid)
-            const.update(torch.full_like(gt, constant), gt, valid)
-            if out.get("edge") is not None and "edge" in batch:
-                if edges is None:
-                    edges = EdgeMetrics(thresholds=v["edge_thresholds"])
-                edges.update(resize_to_scale(out["edge"], 2, 1, tuple(gt.shape[-2:])), batch["edge"])
-    finally:
-        for m, training in modes.items():
-            m.training = training
-    a, c = ours.compute(), const.compute()
+    accs = A.standard(rng, v["edge_thresholds"]) + [A.ConstantBaseline(constant, rng)]
+    r = evaluate_model(model, dataset, limit=v["max_pairs"], batch_size=v["batch_size"], accumulators=accs,
+                       progress=False, keep_rows=False)
+    a, c = r["metrics"], r["constant"]
     res = {"val_epe": a["epe"], "val_d3": a["bad3"], "val_bad1": a["bad1"], "val_d1": a["d1"],
-           "const_epe": c["epe"], "const_d3": c["bad3"], "val_pairs": len(dataset), "val_pixels": a["count"]}
-    if edges is not None:
-        e = edges.compute()
+           "val_epe_mean": r["per_image_mean"]["epe"], "const_epe": c["epe"], "const_d3": c["bad3"],
+           "val_pairs": r["count"], "val_pixels": a["count"]}
+    if "edge_metrics" in r:
+        e = r["edge_metrics"]
         res.update(edge_ods=e["ods"], edge_ois=e["ois"])
     return res
 
@@ -57,4 +40,3 @@ def mean_disparity(dataset, pairs: int) -> float:
     if count == 0:
         raise ConfigError(f"data.stereo: no valid ground truth in the first {pairs} pairs")
     return total / count
-
