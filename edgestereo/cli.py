@@ -22,6 +22,7 @@ COMMANDS = {
     "evaluate": ("edgestereo.commands.evaluate", "metrics of a checkpoint over a dataset (table, JSON, CSV, pictures)"),
     "predict": ("edgestereo.commands.predict", "disparity and edge maps for stereo pairs"),
     "bench": ("edgestereo.bench", "the op benchmark report (our kernels against the references)"),
+    "export": ("edgestereo.commands.export", "the network as an ONNX file (standard operators only) or a torch.export program"),
 }
 
 

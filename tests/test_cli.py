@@ -280,7 +280,7 @@ def test_help_and_version_import_no_torch():
 import sys
 from edgestereo.cli import main
 for argv in (["--version"], ["--help"], ["predict", "--help"], ["evaluate", "--help"], ["train", "--help"],
-             ["demo", "--help"]):
+             ["demo", "--help"], ["export", "--help"]):  # not bench: its options come from the op registry
     try:
         main(argv)
     except SystemExit as e:
