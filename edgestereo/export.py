@@ -12,7 +12,6 @@ The Python call: ``export_model(model, (H, W), onnx_path=..., program_path=...)`
 """
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -100,33 +99,19 @@ def build_model(args) -> nn.Module:
     from .model import EdgeStereo
 
     if args.checkpoint:
+        from .api import load_checkpoint_model
         from .checkpoint import CheckpointError
-        from .predict import load_model
 
         try:
-            return load_model(args.checkpoint, "native")[0]
+            return load_checkpoint_model(args.checkpoint, "native")[0]
         except CheckpointError as exc:
             raise SystemExit(f"export: {exc}") from None
     print(f"export: no --checkpoint, exporting the {args.preset} network with random weights")
     return EdgeStereo.tiny() if args.preset == "tiny" else EdgeStereo()
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--onnx", metavar="OUT.onnx", help="write the network as an ONNX file (needs the onnx extra)")
-    p.add_argument("--program", metavar="OUT.pt2", help="write the torch.export program (torch.export.save)")
-    p.add_argument("--checkpoint", help="weights from `edgestereo train` or `edgestereo demo`")
-    p.add_argument("--preset", choices=("tiny", "paper"), default="tiny",
-                   help="without --checkpoint: the tiny preset or the paper's RP_4 network, random weights "
-                        "(default: %(default)s)")
-    p.add_argument("--size", type=int, nargs=2, default=(272, 480), metavar=("H", "W"),
-                   help="input size the graph is exported for (default: %(default)s)")
-    p.add_argument("--batch", type=int, default=1, help="batch size (default: %(default)s)")
-    p.add_argument("--opset", type=int, default=None, help="ONNX opset (default: torch's, at least 18)")
-    p.add_argument("--check", action="store_true",
-                   help="run the ONNX file with onnxruntime and compare it with the eager model")
-
-
 def run(args) -> int:
+    """``edgestereo export`` (the options: :mod:`edgestereo.commands.export`)."""
     if not args.onnx and not args.program:
         raise SystemExit("export: give --onnx OUT.onnx and/or --program OUT.pt2")
     if args.check and not args.onnx:
