@@ -88,8 +88,11 @@ def load_checkpoint(path: str | os.PathLike, expected_config: dict | None = None
 
 
 def check_config(path, got: dict, expected: dict) -> None:
-    """A clear error when a checkpoint was trained with another model configuration."""
-    norm = lambda c: {k: (tuple(v) if isinstance(v, list) else v) for k, v in c.items() if k != "ops"}  # noqa: E731
+    """A clear error when a checkpoint was trained with another model configuration. Arguments a
+    configuration does not name (a checkpoint older than them) count as their defaults."""
+    from .model import full_config
+
+    norm = lambda c: {k: (tuple(v) if isinstance(v, list) else v) for k, v in full_config(c).items()}  # noqa: E731
     a, b = norm(got), norm(expected)
     if a != b:
         diff = {k: (a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)}

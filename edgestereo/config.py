@@ -53,21 +53,22 @@ class ConfigError(ValueError):
 
 def _stage(iterations, batch_size, lr, weight_decay, **extra):
     return {"iterations": iterations, "batch_size": batch_size, "optimizer": "sgd", "lr": lr, "momentum": 0.9,
-            "weight_decay": weight_decay, "power": 0.9, "clip_grad_norm": None, "max_seconds": None,
-            "crop": None, **extra}
+            "weight_decay": weight_decay, "schedule": "poly", "power": 0.9, "step_size": 10000, "gamma": 0.1,
+            "clip_grad_norm": None, "max_seconds": None, "crop": None, "random_scale": True, "photometric": True,
+            "freeze_stem": "auto", **extra}
 
 
-# The paper's settings (momentum 0.9, poly power 0.9, the augmentation, the crop 321 x 513,
-# the loss weights, beta = 2, the RCF edge loss); the rest (iterations, batch sizes, learning
-# rates, weight decay) are OUR choices, marked so in configs/paper.yaml and not claimed to be
-# the paper's.
+# The paper's recipe ("Implementation Details"); configs/paper.yaml is this dict with every
+# value's provenance, [paper] or [ours], in a comment.
 DEFAULTS: dict = {
     "seed": 0,
     "model": {"preset": "full", "pyramid": None, "max_disp": None, "use_edge": None, "width": None,
-              "blocks": None},
+              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "pretrained_stem": None},
     "data": {
         "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
-        "edge": {"name": "edge", "root": None, "list_file": "train_pair.lst"},
+        "edge": {"name": "mix", "parts": {
+            "multicue": {"root": None, "kind": "edges", "rotations": [0, 90, 180, 270], "flip": True},
+            "pascal_context": {"root": None, "rotations": [0], "flip": True}}},
         "val": {"name": "flyingthings3d", "root": None, "split": "test", "pass_name": "clean", "protocol": 2},
         "crop": [321, 513],
         "scale_range": [0.5, 2.0],
@@ -81,16 +82,20 @@ DEFAULTS: dict = {
         "weights_sm": [0.06, 0.08, 0.1],
         "beta": 2.0,
         "smoothness": "edge_aware",
+        "charbonnier_alpha": 0.45,
+        "charbonnier_eps": 0.001,
+        "second_order_beta": 1.0,
         "edge_eta": 0.5,
         "edge_lambda": 1.1,
         "edge_side_weight": 1.0,
         "edge_fuse_weight": 1.0,
     },
-    "stage1": _stage(40000, 8, 0.01, 0.0002),
-    "stage2": _stage(200000, 4, 0.01, 0.0001, freeze_stem=True),
-    "stage3": _stage(100000, 4, 0.001, 0.0001, freeze_stem=True, edge_loss_weight=1.0),
-    "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000, "threads": None,
-              "zero_init_residual": False, "constant_init_coarse": False},
+    "stage1": _stage(40000, 16, 0.01, 0.0002, schedule="step", crop=[513, 513], random_scale=False,
+                     photometric=False, pad=True),
+    "stage2": _stage(200000, 16, 0.01, 0.0001),
+    "stage3": _stage(200000, 16, 0.002, 0.0001, edge_loss_weight=1.0),
+    "train": {"micro_batches": 8, "log_every": 20, "checkpoint_every": 1000, "threads": None,
+              "zero_init_residual": False, "constant_init_coarse": False, "init_from": None},
     "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": 99, "gt_range": None},
 }
 
@@ -98,11 +103,14 @@ DEFAULTS: dict = {
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny")
 OPTIMIZERS = ("sgd", "adamw")
+MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm")
+# Lists of any length >= 1 (one loss weight per output of the model's pyramid).
+FREE_LENGTH = ("loss.weights_r", "loss.weights_sm")
 
 
 def config_names() -> list[str]:
-    """The names of the config files that ship with the package."""
-    return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+    """The names of the config files that ship with the package (``ablations/...`` included)."""
+    return sorted(p.relative_to(CONFIG_DIR).with_suffix("").as_posix() for p in CONFIG_DIR.rglob("*.yaml"))
 
 
 def _resolve_path(path_or_name) -> Path:
@@ -111,7 +119,7 @@ def _resolve_path(path_or_name) -> Path:
         if not p.is_file():
             raise ConfigError(f"config: {p}: no such file")
         return p
-    named = CONFIG_DIR / f"{p.name}.yaml"
+    named = CONFIG_DIR / f"{p.as_posix()}.yaml"
     if not named.is_file():
         raise ConfigError(f"config: {path_or_name!r} is neither a file nor one of the shipped configs "
                           f"{config_names()}")
@@ -212,6 +220,10 @@ def _check_type(path: str, value, default):
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {value!r}")
         return value
+    if isinstance(default, list) and path in FREE_LENGTH:
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(f"{path}: expected a list of numbers (one per output of the pyramid), got {value!r}")
+        return [_check_type(f"{path}[{i}]", v, default[0]) for i, v in enumerate(value)]
     if isinstance(default, list):
         if not isinstance(value, (list, tuple)) or len(value) != len(default):
             raise ConfigError(f"{path}: expected a list of {len(default)} values, got {value!r}")
@@ -222,7 +234,7 @@ def _check_type(path: str, value, default):
 def _walk(config: dict, defaults: dict, prefix: str = "") -> None:
     for key, default in defaults.items():
         path = f"{prefix}{key}"
-        if path in OPEN_SECTIONS:
+        if path in OPEN_SECTIONS or key == "freeze_stem":  # freeze_stem: "auto" or a bool, checked below
             continue
         if isinstance(default, dict):
             _walk(config[key], default, path + ".")
@@ -284,15 +296,60 @@ def validate(config: dict) -> dict:
     r = config["val"]["gt_range"]
     if r is not None and (not isinstance(r, (list, tuple)) or len(r) != 2 or not r[0] < r[1]):
         raise ConfigError(f"val.gt_range: expected [lo, hi] with lo < hi, or null, got {r!r}")
+    _validate_recipe(config)
     return config
+
+
+def _choice(path: str, value, choices) -> None:
+    if value not in choices or isinstance(value, bool):
+        raise ConfigError(f"{path}: expected one of {tuple(choices)}, got {value!r}")
+
+
+def _validate_recipe(config: dict) -> None:
+    """The keys of the schedules, the stem, the ablations and fine-tuning."""
+    from .losses import SMOOTHNESS
+    from .model.edgestereo import INPUT_NORMS, PYRAMIDS, STEMS
+    from .schedule import SCHEDULES
+
+    for k in (1, 2, 3):
+        s, p = config[f"stage{k}"], f"stage{k}"
+        _choice(f"{p}.schedule", s["schedule"], SCHEDULES)
+        _positive(f"{p}.step_size", s["step_size"])
+        _positive(f"{p}.gamma", s["gamma"], kind=(int, float))
+        if not (s["freeze_stem"] == "auto" or isinstance(s["freeze_stem"], bool)):
+            raise ConfigError(f"{p}.freeze_stem: expected auto, true or false, got {s['freeze_stem']!r}")
+    m = config["model"]
+    for key, choices in (("pyramid", PYRAMIDS), ("stem", STEMS), ("input_norm", INPUT_NORMS)):
+        if m[key] is not None:
+            _choice(f"model.{key}", m[key], choices)
+    for key in ("use_edge", "embed_edge"):
+        if m[key] is not None and not isinstance(m[key], bool):
+            raise ConfigError(f"model.{key}: expected true, false or null, got {m[key]!r}")
+    paths = [("model.pretrained_stem", m["pretrained_stem"]), ("train.init_from", config["train"]["init_from"])]
+    for path, value in paths:
+        if value is not None and not (isinstance(value, str) and value):
+            raise ConfigError(f"{path}: expected a file path or null, got {value!r}")
+    if all(v is not None for _, v in paths):
+        raise ConfigError("model.pretrained_stem: train.init_from (--init-from) replaces every weight, the "
+                          "ImageNet ones included; set only one of the two")
+    L = config["loss"]
+    _choice("loss.smoothness", L["smoothness"], SMOOTHNESS)
+    for key in ("charbonnier_alpha", "charbonnier_eps"):
+        _positive(f"loss.{key}", L[key], kind=(int, float))
+    _positive("loss.second_order_beta", L["second_order_beta"], allow_zero=True, kind=(int, float))
+    _positive("loss.beta", L["beta"], allow_zero=True, kind=(int, float))
 
 
 def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
     """The defaults, merged with the YAML file ``path_or_name`` (a path or a shipped config name,
-    or ``None`` for the defaults alone), then ``overrides`` (``"key=value"`` strings), validated."""
+    a list of them, merged in order, or ``None`` for the defaults alone), then ``overrides``
+    (``"key=value"`` strings), validated. ``["paper_kitti", "ablations/t3_rp8"]``: the KITTI
+    fine-tuning with Table 3's RP_8 model."""
     config = copy.deepcopy(DEFAULTS)
-    if path_or_name is not None:
-        path = _resolve_path(path_or_name)
+    names = [] if path_or_name is None else (
+        list(path_or_name) if isinstance(path_or_name, (list, tuple)) else [path_or_name])
+    for name in names:
+        path = _resolve_path(name)
         try:
             with open(path) as f:
                 data = yaml.safe_load(f)
@@ -310,21 +367,31 @@ def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
     return validate(config)
 
 
-def model_config(config: dict) -> dict:
-    """The :class:`~edgestereo.model.EdgeStereo` keyword arguments (without ``ops``) of ``config``."""
-    from .model import EdgeStereo, tiny_config  # the model is imported only when needed
+def model_config(config: dict, base: dict | None = None) -> dict:
+    """The :class:`~edgestereo.model.EdgeStereo` keyword arguments (without ``ops``) of ``config``.
+
+    A ``model`` key set to ``null`` takes the preset's value, or with ``base`` (the model
+    configuration of the ``train.init_from`` checkpoint) that checkpoint's, so that a
+    fine-tuning config need not repeat the architecture it starts from. ``input_norm: null``
+    is ``imagenet`` with ``model.pretrained_stem`` (what the ImageNet weights expect), else
+    the preset's (``none``).
+    """
+    from .model import full_config, tiny_config  # the model is imported only when needed
 
     m = config["model"]
     if m["preset"] == "tiny":
-        kwargs = tiny_config()
+        kwargs = full_config(tiny_config())
     else:
-        import inspect
-
-        sig = inspect.signature(EdgeStereo.__init__)
-        kwargs = {k: sig.parameters[k].default for k in ("pyramid", "max_disp", "use_edge", "width", "blocks")}
-    for key in ("pyramid", "max_disp", "use_edge", "width", "blocks"):
+        kwargs = full_config({})
+    if base is not None:
+        kwargs.update({k: v for k, v in full_config(base).items() if k in MODEL_KEYS})
+    elif m["pretrained_stem"] is not None:
+        kwargs["input_norm"] = "imagenet"
+    for key in MODEL_KEYS:
         if m[key] is not None:
             kwargs[key] = m[key]
+    if m["embed_edge"] is None and (base is None or m["use_edge"] is not None):
+        kwargs["embed_edge"] = kwargs["use_edge"]  # follows use_edge unless set
     kwargs["blocks"] = [int(b) for b in kwargs["blocks"]]
     return kwargs
 

@@ -1,17 +1,24 @@
 """Training losses of EdgeStereo: multi-scale disparity regression with smoothness, and the edge loss.
 
-Multi-scale disparity loss (paper Eq. 4, deep supervision over the residual pyramid)::
+Multi-scale disparity loss (the paper's deep supervision over the residual pyramid,
+"Multi-stage Training Method and Objective Function": ``C = sum_s C_s`` with
+``C_s = lambda_r^s L_r^s + lambda_sm^s L_sm^s``)::
 
     C = sum_s  lambda_r^s L_r^s  +  lambda_sm^s L_sm^s          s = coarse ... fine
 
-- ``L_r^s = (1 / N_s) sum_{p valid at s} |d_s(p) - g_s(p)|``: L1 against the ground truth
-  brought to scale 1/s (:func:`downsample_disparity`), ``N_s`` its valid pixels in the batch;
-- ``L_sm^s``: the edge-aware smoothness (paper Eq. 3, the op ``edge_aware_smoothness`` of the
+- ``L_r^s = (1 / N_s) sum_{p valid at s} |d_s(p) - g_s(p)|``: the L1 regression loss (paper
+  Eq. 3) against the ground truth brought to scale 1/s (:func:`downsample_disparity`), ``N_s``
+  its valid pixels in the batch;
+- ``L_sm^s``: the edge-aware smoothness (paper Eq. 2, the op ``edge_aware_smoothness`` of the
   selected backend through :mod:`edgestereo_ops.registry`, ``beta = 2``) of ``d_s`` with the edge map resized to scale 1/s
   (:func:`resize_to_scale`), or one of the two baselines of the paper's Table 2 ablation,
   :func:`charbonnier_smoothness` and :func:`second_order_smoothness`;
-- paper weights for RP_4, coarse to fine: ``lambda_r = (0.6, 0.8, 1.0)``,
-  ``lambda_sm = (0.06, 0.08, 0.1)``.
+- the paper's weights for RP_4 (its only published ones), coarse to fine:
+  ``lambda_r = (0.6, 0.8, 1.0)``, ``lambda_sm = (0.06, 0.08, 0.1)``.
+
+The outputs need not be at distinct scales: Table 3's cascade model supervises its
+full-size disparity before and after the cascaded network (``scales = [1, 1]``); the logged
+terms are named after the model's output names (``l1_s4``, ..., ``l1_cascade``).
 
 Edge loss (RCF): :func:`class_balanced_bce` on the fused edge logits and each side output.
 
@@ -140,7 +147,7 @@ def charbonnier_smoothness(disparity: torch.Tensor, alpha: float = 0.45, eps: fl
     return (rho(dx).sum() + rho(dy).sum()) / max(disparity.numel(), 1)
 
 
-def second_order_smoothness(disparity: torch.Tensor, image: torch.Tensor, beta: float = 10.0) -> torch.Tensor:
+def second_order_smoothness(disparity: torch.Tensor, image: torch.Tensor, beta: float = 1.0) -> torch.Tensor:
     """Second-order smoothness weighted by the image's second-order gradient (Table 2 baseline):
 
         L = (1 / N) sum |dxx d| exp(-beta |dxx I|) + |dyy d| exp(-beta |dyy I|),   N = B H W
@@ -148,8 +155,8 @@ def second_order_smoothness(disparity: torch.Tensor, image: torch.Tensor, beta: 
     ``dxx f(y, x) = f(y, x - 1) - 2 f(y, x) + f(y, x + 1)`` for ``1 <= x <= W - 2`` (``dyy`` alike),
     ``|dxx I|`` the mean over the image's channels of the absolute value. It penalises changes of
     slope, so slanted planes are free, and relaxes where the image itself bends. ``disparity``
-    ``Tensor[B, 1, H, W]``, ``image`` ``Tensor[B, C, H, W]`` (in [0, 1]; ``beta = 10`` on that range
-    is our choice, the paper gives none).
+    ``Tensor[B, 1, H, W]``, ``image`` ``Tensor[B, C, H, W]`` in [0, 1]. ``beta = 1`` is the paper's
+    formula (``exp(-|d2 I|)``, no factor; the paper does not say the image's range).
     """
     _check_map("disparity", disparity)
     _check_map("image", image, channels=None)
@@ -184,7 +191,8 @@ class DisparityLoss(nn.Module):
     dict (``disparities`` coarse to fine, ``scales``, ``edge``); ``gt`` ``Tensor[B, 1, H, W]`` the
     full-resolution ground truth, ``valid`` its bool mask (default: finite pixels); ``image`` the
     left image ``Tensor[B, 3, H, W]``, needed by ``smoothness="second_order"``. ``terms`` maps
-    ``l1_s{s}``, ``smooth_s{s}`` and ``disparity_loss`` to detached scalars, for logging.
+    ``l1_{name}``, ``smooth_{name}`` (``outputs["names"]``, default ``s{s}``) and
+    ``disparity_loss`` to detached scalars, for logging.
 
     ``smoothness``: ``"edge_aware"`` (the paper; needs the edge map, through the ``ops``
     backend), ``"charbonnier"``, ``"second_order"`` or ``"none"``. ``weights_r``/``weights_sm``
@@ -200,7 +208,7 @@ class DisparityLoss(nn.Module):
         ops="native",
         charbonnier_alpha: float = 0.45,
         charbonnier_eps: float = 1e-3,
-        second_order_beta: float = 10.0,
+        second_order_beta: float = 1.0,
     ):
         super().__init__()
         self.weights_r = _weights("weights_r", weights_r)
@@ -227,21 +235,24 @@ class DisparityLoss(nn.Module):
             f"beta={self.beta}, ops={self.edge_smoothness.ops!r}"
         )
 
-    def _pyramid(self, outputs) -> tuple[list, list]:
+    def _pyramid(self, outputs) -> tuple[list, list, list]:
         try:
             disps, scales = list(outputs["disparities"]), list(outputs["scales"])
         except (KeyError, TypeError):
             raise ValueError("outputs: expected the model's dict with 'disparities' and 'scales'") from None
         if len(disps) != len(scales):
             raise ValueError(f"outputs: {len(disps)} disparities but {len(scales)} scales")
+        names = list(outputs.get("names") or [f"s{s}" for s in scales])
+        if len(names) != len(scales) or len(set(names)) != len(names):
+            raise ValueError(f"outputs['names']: expected {len(scales)} distinct names, got {names}")
         if len(self.weights_r) != len(scales):
             raise ValueError(
                 f"weights_r: expected {len(scales)} weights (one per scale, coarse to fine: {scales}), "
                 f"got {len(self.weights_r)}"
             )
-        if any(a <= b for a, b in zip(scales, scales[1:])):
-            raise ValueError(f"outputs['scales']: expected coarse to fine (decreasing), got {scales}")
-        return disps, scales
+        if any(a < b for a, b in zip(scales, scales[1:])):
+            raise ValueError(f"outputs['scales']: expected coarse to fine (non-increasing), got {scales}")
+        return disps, scales, names
 
     def _smoothness(self, d, s, outputs, image, size):
         if self.smoothness == "edge_aware":
@@ -262,7 +273,7 @@ class DisparityLoss(nn.Module):
         return second_order_smoothness(d, resize_to_scale(image.to(d.dtype), 1, s, d.shape[-2:]), self.second_order_beta)
 
     def forward(self, outputs: dict, gt: torch.Tensor, valid: torch.Tensor | None = None, image=None):
-        disps, scales = self._pyramid(outputs)
+        disps, scales, names = self._pyramid(outputs)
         _check_map("gt", gt)
         valid = torch.isfinite(gt) if valid is None else valid
         if valid.shape != gt.shape:
@@ -270,7 +281,7 @@ class DisparityLoss(nn.Module):
         h, w = gt.shape[-2:]
         total = gt.new_zeros(())
         terms = {}
-        for i, (d, s, wr, wsm) in enumerate(zip(disps, scales, self.weights_r, self.weights_sm)):
+        for i, (d, s, name, wr, wsm) in enumerate(zip(disps, scales, names, self.weights_r, self.weights_sm)):
             expected = (gt.shape[0], 1, -(-h // s), -(-w // s))
             if tuple(d.shape) != expected:
                 raise ValueError(
@@ -282,11 +293,11 @@ class DisparityLoss(nn.Module):
             # Mean over valid pixels; no valid pixel gives 0 (still connected to the graph).
             l1 = torch.where(v, (d - g).abs(), torch.zeros_like(d)).sum() / n.clamp_min(1).to(d.dtype)
             term = wr * l1
-            terms[f"l1_s{s}"] = l1.detach()
+            terms[f"l1_{name}"] = l1.detach()
             if wsm > 0 and self.smoothness != "none":
                 sm = self._smoothness(d, s, outputs, image, (h, w))
                 term = term + wsm * sm
-                terms[f"smooth_s{s}"] = sm.detach()
+                terms[f"smooth_{name}"] = sm.detach()
             total = total + term
         terms["disparity_loss"] = total.detach()
         return total, terms

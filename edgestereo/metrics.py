@@ -1,11 +1,17 @@
-"""Evaluation metrics: disparity errors (EPE, bad-k, KITTI D1) and edge ODS/OIS F-measures.
+"""Evaluation metrics: disparity errors (EPE, bad-k, KITTI D1), errors by region (KITTI's
+background / foreground, a band around boundaries) and edge ODS/OIS F-measures.
 
 Disparity, over the valid pixels (optionally only those with ``lo <= gt < hi``), with
 ``e = |pred - gt|``, pooled over pixels (every valid pixel of every image counts once):
 
 - ``epe``: mean of ``e`` (end-point error, pixels);
-- ``bad1``, ``bad2``, ``bad3``, ``bad5``: % of pixels with ``e > k``;
+- ``bad1`` .. ``bad5``: % of pixels with ``e > k`` (the paper's ``> k px``; Table 9 uses 2-5);
 - ``d1``: KITTI's D1, % of pixels with ``e > 3`` **and** ``e > 0.05 |gt|``.
+
+Regions (:class:`RegionMetrics`): the same metrics over named masks ANDed with the valid
+pixels, e.g. KITTI 2015's D1-bg / D1-fg / D1-all (Table 10: background and foreground as the
+benchmark's ``obj_map`` says, :func:`kitti_regions`) and the pixels within ``band`` pixels of a
+boundary (Table 6, :func:`boundary_band`).
 
 Edges, BSDS-style, from a predicted edge-probability map per image and a ground-truth map
 (``gt >= gt_threshold`` is an edge): at each threshold ``t`` the prediction ``pred >= t`` is
@@ -37,6 +43,9 @@ import torch.nn.functional as F
 __all__ = [
     "disparity_metrics",
     "DisparityMetrics",
+    "RegionMetrics",
+    "kitti_regions",
+    "boundary_band",
     "edge_match_counts",
     "EdgeMetrics",
     "edge_ods_ois",
@@ -44,7 +53,7 @@ __all__ = [
     "BAD_THRESHOLDS",
 ]
 
-BAD_THRESHOLDS = (1, 2, 3, 5)
+BAD_THRESHOLDS = (1, 2, 3, 4, 5)
 
 
 def _as_tensor(name: str, x) -> torch.Tensor:
@@ -89,7 +98,7 @@ def _finish(counts: dict) -> dict:
 
 
 def disparity_metrics(pred, gt, valid=None, gt_range=None) -> dict:
-    """``{"epe", "bad1", "bad2", "bad3", "bad5", "d1", "count"}`` (bad-k and D1 in %) for same-shaped ``pred``, ``gt``.
+    """``{"epe", "bad1" .. "bad5", "d1", "count"}`` (bad-k and D1 in %) for same-shaped ``pred``, ``gt``.
 
     ``valid``: bool mask (default: finite ``gt``; it is always combined with finiteness);
     ``gt_range=(lo, hi)``: only pixels with ``lo <= gt < hi`` (e.g. ``(0, 192)``). With no pixel
@@ -117,6 +126,61 @@ class DisparityMetrics:
 
     def compute(self) -> dict:
         return _finish(self.counts)
+
+
+class RegionMetrics:
+    """:class:`DisparityMetrics` per named region, pooled over pixels: ``update(pred, gt, valid,
+    regions)`` with ``regions`` a dict name -> bool mask of ``gt``'s shape (each ANDed with the
+    valid pixels); ``compute()`` -> ``{name: metrics}``. A region never given counts 0 pixels."""
+
+    def __init__(self, names, gt_range=None):
+        self.metrics = {n: DisparityMetrics(gt_range) for n in names}
+
+    def update(self, pred, gt, valid, regions: dict) -> dict:
+        unknown = set(regions) - set(self.metrics)
+        if unknown:
+            raise ValueError(f"regions: unknown {sorted(unknown)}; expected some of {sorted(self.metrics)}")
+        valid = torch.isfinite(_as_tensor("gt", gt)) if valid is None else _as_tensor("valid", valid).bool()
+        out = {}
+        for name, mask in regions.items():
+            mask = _as_tensor(f"regions[{name!r}]", mask)
+            if mask.shape != valid.shape:
+                raise ValueError(f"regions[{name!r}]: expected the shape of gt {tuple(valid.shape)}, "
+                                 f"got {tuple(mask.shape)}")
+            out[name] = self.metrics[name].update(pred, gt, valid & mask.bool())
+        return out
+
+    def compute(self) -> dict:
+        return {n: m.compute() for n, m in self.metrics.items()}
+
+
+def kitti_regions(obj_map) -> dict:
+    """KITTI 2015's regions from its ``obj_map`` (0 = background, > 0 = a foreground object):
+    ``{"bg", "fg", "all"}`` bool masks, for D1-bg / D1-fg / D1-all (Table 10)."""
+    fg = _as_tensor("obj_map", obj_map) > 0
+    return {"bg": ~fg, "fg": fg, "all": torch.ones_like(fg)}
+
+
+def boundary_band(edges, band: int, threshold: float = 0.5) -> torch.Tensor:
+    """Pixels within Euclidean distance ``band`` of an edge pixel (``edges >= threshold``).
+
+    ``edges`` ``[..., H, W]`` (an edge map, e.g. a model's edge prediction at full size, or a
+    boundary mask); returns a bool mask of that shape. Table 6 scores disparities "near
+    boundaries" with the edge predictions of a FlyingThings3D-trained EdgeStereo as the
+    boundaries; the paper gives neither the band nor the threshold (``band=0``: the edge
+    pixels themselves).
+    """
+    e = _as_tensor("edges", edges)
+    if isinstance(band, bool) or not isinstance(band, int) or band < 0:
+        raise ValueError(f"band: expected a distance >= 0 in pixels, got {band!r}")
+    if e.dim() < 2:
+        raise ValueError(f"edges: expected a map [..., H, W], got shape {tuple(e.shape)}")
+    shape = e.shape
+    x = (e.double() >= threshold).double().reshape(-1, 1, *shape[-2:])
+    r = torch.arange(-band, band + 1, dtype=torch.float64)
+    disk = ((r[:, None] ** 2 + r[None, :] ** 2) <= band * band).double()[None, None]
+    near = F.conv2d(x, disk, padding=band) > 0
+    return near.reshape(shape)
 
 
 # ----------------------------------------------------------------------------- edges

@@ -3,30 +3,43 @@
 Quick start (synthetic scenes, the tiny model, a few minutes on a 2-core CPU)::
 
     edgestereo train --config tiny_synthetic -o runs/tiny     # or: python -m edgestereo.train ...
-    edgestereo train --config paper --set data.stereo.root=/data/FlyingThings3D \\
-        --set data.val.root=/data/FlyingThings3D --set data.edge.root=/data/HED-BSDS -o runs/paper
+    edgestereo train --config paper --set model.pretrained_stem=resnet50.pth \\
+        --set data.edge.parts.multicue.root=/data/multicue --set data.edge.parts.pascal_context.root=/data/PASCAL \\
+        --set data.stereo.root=/data/FlyingThings3D --set data.val.root=/data/FlyingThings3D -o runs/paper
+    edgestereo train -c paper_kitti --init-from runs/paper/checkpoint.pt --set data.stereo.root=/data/kitti2012 \\
+        --set data.val.root=/data/kitti2012 -o runs/paper_kitti2012       # fine-tuning
 
 The stages (``stageN`` sections of the config, see :mod:`edgestereo.config`):
 
-1. the edge branch and the shared stem on an edge dataset (``data.edge``), with the RCF edge
-   loss on the fused and side outputs (:class:`~edgestereo.losses.EdgeLoss`);
+1. the edge branch on an edge dataset (``data.edge``; the paper's Multicue + PASCAL-Context
+   mix), with the RCF edge loss on the fused and side outputs (:class:`~edgestereo.losses.EdgeLoss`);
 2. the disparity branch (matching, encoder, decoder, residual pyramid) on stereo pairs
    (``data.stereo``) with the multi-scale L1 and edge-aware smoothness loss
-   (:class:`~edgestereo.losses.DisparityLoss`); the stem and the edge branch are frozen:
-   no gradient, and their BatchNorm layers in eval mode (running statistics fixed);
-3. everything but the shared stem jointly (stem frozen as in stage 2), with the same
-   disparity loss, whose smoothness term now also trains the edge branch. When the stereo
-   data carries edge ground truth (the synthetic scenes do, FlyingThings3D does not) the edge
-   loss is added with weight ``stage3.edge_loss_weight`` (our choice, 1.0), so that the edge
-   branch keeps detecting edges instead of drifting to whatever lowers the smoothness term.
+   (:class:`~edgestereo.losses.DisparityLoss`); the edge branch is frozen: no gradient, and
+   its BatchNorm layers in eval mode (running statistics fixed);
+3. everything but the shared stem jointly, with the same disparity loss, whose smoothness
+   term now also trains the edge branch. When the stereo data carries edge ground truth (the
+   synthetic scenes do, FlyingThings3D does not) the edge loss is added with weight
+   ``stage3.edge_loss_weight`` (our choice, 1.0), so that the edge branch keeps detecting
+   edges instead of drifting to whatever lowers the smoothness term.
 
-``stage2/3.freeze_stem: false`` (not the paper's schedule; the tiny preset's choice) trains the stem
-in those stages too. Each stage: SGD with momentum (``stageN.optimizer: adamw`` for AdamW, see
-:func:`make_optimizer`), weight decay, optional gradient-norm clipping, and the poly rate
-``lr = base * (1 - iter / max_iter) ^ power`` (:mod:`edgestereo.schedule`). A stage with
-``iterations: 0`` is skipped; a model without an edge branch skips stage 1. After each stage the
-model is evaluated on ``data.val`` and the EPE is printed next to the EPE of a constant
-prediction (the mean ground-truth disparity of the first ``data.constant_pairs`` training pairs).
+The shared stem (``conv1_1`` .. ``conv1_3``) is "fixed in all three stages" in the paper, which
+starts it from ImageNet (``model.pretrained_stem``, :mod:`edgestereo.model.imagenet`).
+``stageN.freeze_stem: auto`` (the default) freezes it whenever it holds trained weights (ImageNet,
+``--init-from``, or an earlier stage of the run) and trains it while it is still random; ``true`` /
+``false`` force it (``true`` on a random stem is an error). Each stage: SGD with momentum
+(``stageN.optimizer: adamw`` for AdamW, see :func:`make_optimizer`), weight decay, optional
+gradient-norm clipping, and the rate schedule ``stageN.schedule``: ``poly``, ``lr = base * (1 -
+iter / max_iter) ^ power``, or ``step``, ``base * gamma ^ (iter // step_size)`` (the paper's stage 1;
+:mod:`edgestereo.schedule`). A stage with ``iterations: 0`` is skipped; a model without an edge
+branch skips stage 1. After each stage the model is evaluated on ``data.val`` and the EPE is
+printed next to the EPE of a constant prediction (the mean ground-truth disparity of the first
+``data.constant_pairs`` training pairs).
+
+Fine-tuning: ``--init-from CKPT`` (``train.init_from``) starts from that checkpoint's weights
+only; the config, optimizer, schedule and stages are the run's (``paper_kitti``,
+``paper_middlebury``). Model keys the config leaves ``null`` take the checkpoint's values; one it
+sets to another value is an error.
 
 Output folder (``-o``): ``checkpoint.pt`` (model, optimizer, schedule, stage, iteration, random
 states of torch/numpy/python, data-order state, results), ``train_log.csv`` (one row per logged
@@ -85,7 +98,7 @@ import torch
 
 from . import distributed as D
 from .checkpoint import CheckpointError, load_checkpoint
-from .config import ConfigError, dump_config, load_config
+from .config import ConfigError, dump_config, load_config, validate
 from .training.data import StageBatches, StageData, build_dataset
 from .training.log import plot_curves
 from .training.run import (CHECKPOINT_NAME, CONFIG_NAME, LOG_NAME, PLOT_NAME, STAGES, SUMMARY_NAME, Run,
@@ -175,9 +188,13 @@ def _write_summary(run: Run, summary: dict) -> None:
 # ----------------------------------------------------------------------------- command line
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("-c", "--config", default=None, metavar="NAME|FILE",
-                        help="a YAML config file or a shipped config (paper, tiny_synthetic); default "
-                             "tiny_synthetic, or with --resume the checkpoint's own")
+    parser.add_argument("-c", "--config", action="append", default=None, metavar="NAME|FILE",
+                        help="a YAML config file or a shipped config (paper, paper_kitti, ablations/t3_rp8, "
+                             "tiny_synthetic, ...); repeat to merge several in order (-c paper_kitti -c "
+                             "ablations/t3_rp8); default tiny_synthetic, or with --resume the checkpoint's own")
+    parser.add_argument("--init-from", default=None, metavar="CKPT",
+                        help="start from the weights of this checkpoint (fine-tuning): only the weights; the "
+                             "config, optimizer, schedule and stages are this run's (sets train.init_from)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value (YAML syntax), e.g. --set stage2.lr=0.01 "
                              "--set data.crop=[64,128]; repeatable")
@@ -213,14 +230,17 @@ def run(args: argparse.Namespace) -> int:
     try:
         stop_after = _stop_after(args.stop_after)
         name = args.config
-        if name is None and args.resume and not args.overrides:
+        if name is None and args.resume and not args.overrides and args.init_from is None:
             config = None  # the checkpoint's own config
         else:
             config = load_config(name or "tiny_synthetic", args.overrides)
+            if args.init_from is not None:  # a path, not parsed as YAML
+                config["train"]["init_from"] = args.init_from
+                validate(config)
         if args.print_config:
             print(dump_config(config if config is not None else load_config("tiny_synthetic")), end="")
             return 0
-        output = args.output or os.path.join("runs", Path(name or "tiny_synthetic").stem)
+        output = args.output or os.path.join("runs", Path((name or ["tiny_synthetic"])[-1]).stem)
         train(config, output, ops=args.ops, progress=not args.no_progress,
               max_seconds_per_stage=args.max_seconds_per_stage, resume=args.resume, overwrite=args.overwrite,
               stop_after=stop_after)

@@ -1,4 +1,4 @@
-"""Edge-aware smoothness loss (EdgeStereo, Eq. 3): function, nn.Module, and the fake
+"""Edge-aware smoothness loss (EdgeStereo, Eq. 2): function, nn.Module, and the fake
 and autograd registrations of the dispatcher op ``edgestereo_ops::edge_aware_smoothness``."""
 from __future__ import annotations
 

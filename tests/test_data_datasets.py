@@ -5,9 +5,15 @@ import numpy as np
 import pytest
 import torch
 
+from PIL import Image
+
 from edgestereo.data import (
     KITTI2012_VAL_INDICES,
     EdgeDataset,
+    EdgeMix,
+    EdgeVariants,
+    MulticueEdges,
+    PascalContextEdges,
     FlyingThings3D,
     KITTIStereo,
     Middlebury,
@@ -197,6 +203,25 @@ def test_kitti2015_layout_and_errors(tmp_path):
         KITTIStereo(tmp_path, 2012)
 
 
+def test_kitti2015_object_maps(tmp_path):
+    _kitti(tmp_path, 2015, range(0, 2))
+    os.makedirs(tmp_path / "training/obj_map")
+    for i in range(2):
+        obj = np.zeros((H, W), np.uint8)
+        obj[1:3, 2 + i:5] = 1 + i  # object indices: any value > 0 is foreground
+        Image.fromarray(obj).save(tmp_path / f"training/obj_map/{i:06d}_10.png")
+    ds = KITTIStereo(tmp_path, 2015, "trainval", obj_map=True)
+    s = ds[1]
+    assert s["obj_map"].dtype == torch.bool and s["obj_map"].shape == (1, H, W)
+    assert s["obj_map"].sum() == 2 * 2 and bool(s["obj_map"][0, 1, 3]) and not bool(s["obj_map"][0, 1, 2])
+    assert "obj_map" not in KITTIStereo(tmp_path, 2015, "trainval")[0]
+    with pytest.raises(ValueError, match="only KITTI 2015 training pairs have object maps"):
+        KITTIStereo(tmp_path, 2012, "trainval", obj_map=True)
+    os.remove(tmp_path / "training/obj_map/000001_10.png")
+    with pytest.raises(FileNotFoundError, match="obj_map/000001_10.png: missing file"):
+        KITTIStereo(tmp_path, 2015, "trainval", obj_map=True)
+
+
 # ----------------------------------------------------------------------------- Middlebury
 
 
@@ -279,3 +304,97 @@ def test_edge_dataset_directories(tmp_path):
     _edge(f"{tmp_path}/edges/a.png", np.ones((H + 1, W)))
     with pytest.raises(ValueError, match="a.png: edge map size"):
         ds[0]
+
+
+# ----------------------------------------------------------------------------- the paper's stage-1 data
+
+
+def _multicue(root):
+    """Two annotated frames as the Multicue archive lays them out: 6 annotators' edge maps (16-bit
+    PNGs, 0 / 65535, as the archive stores them), 5 boundary maps (8-bit), unannotated frames."""
+    for scene, value in (("0001", 10), ("0002", 20)):
+        for frame in (1, 10):
+            _image(f"{root}/multicue/images/{scene}_left_{frame:04d}.png", value + frame)
+            _image(f"{root}/multicue/images/{scene}_right_{frame:04d}.png", value + frame + 1)
+        for k in range(1, 7):
+            m = np.zeros((H, W), np.uint16)
+            m[2, : k] = 65535  # annotator k marks the first k pixels of row 2
+            path = f"{root}/multicue/ground-truth/images/edges/{scene}_left_0010.{k}.png"
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            Image.fromarray(m).save(path)
+        for k in range(1, 6):
+            b = np.zeros((H, W))
+            b[4, :] = 1.0
+            _edge(f"{root}/multicue/ground-truth/images/boundaries/{scene}_left_0010.{k}.png", b)
+
+
+def test_multicue_layout(tmp_path):
+    _multicue(tmp_path)
+    ds = MulticueEdges(tmp_path)  # the parent of multicue/ works, as does multicue/ itself
+    assert len(ds) == 2 and len(MulticueEdges(tmp_path / "multicue")) == 2
+    s = ds[1]
+    assert s["name"] == "0002_left_0010" and s["image"].shape == (3, H, W)
+    assert torch.all(s["image"] == 30 / 255.0)  # the annotated (last) left frame
+    # The fraction of the 6 annotators marking each pixel of row 2: pixel j is marked by 6 - j.
+    expected = torch.zeros(H, W)
+    expected[2, :6] = torch.tensor([6, 5, 4, 3, 2, 1]) / 6.0
+    torch.testing.assert_close(s["edge"][0], expected)
+    b = MulticueEdges(tmp_path, kind="boundaries")[0]["edge"][0]
+    assert torch.all(b[4] == 1) and b.sum() == W
+    with pytest.raises(ValueError, match="kind: expected 'edges' or 'boundaries'"):
+        MulticueEdges(tmp_path, kind="contours")
+    os.remove(tmp_path / "multicue/images/0001_left_0010.png")
+    with pytest.raises(FileNotFoundError, match="0001_left_0010.png: missing file"):
+        MulticueEdges(tmp_path)
+
+
+def _pascal(root, names=("2008_000002", "2008_000003")):
+    for i, name in enumerate(names):
+        for folder in ("0.0_0", "0.0_1"):
+            _image(f"{root}/aug_data/{folder}/{name}.jpg", 40 + i)
+            e = np.zeros((H, W))
+            e[:, 1 + i] = 1.0
+            _edge(f"{root}/aug_gt/{folder}/{name}.png", e if folder == "0.0_0" else e[:, ::-1])
+
+
+def test_pascal_context_layout(tmp_path):
+    _pascal(tmp_path)
+    ds = PascalContextEdges(tmp_path)
+    assert len(ds) == 2 and ds[1]["name"] == "0.0_0/2008_000003"
+    assert torch.all(ds[1]["edge"][0, :, 2] == 1) and ds[1]["edge"].sum() == H
+    both = PascalContextEdges(tmp_path, folders=("0.0_0", "0.0_1"))
+    assert len(both) == 4
+    # RCF's 0.0_1 is the flip of 0.0_0: EdgeVariants' flip makes the same map from 0.0_0.
+    flipped = EdgeVariants(ds, flip=True)[1]
+    torch.testing.assert_close(flipped["edge"], both[2]["edge"])
+    os.remove(tmp_path / "aug_gt/0.0_0/2008_000002.png")
+    with pytest.raises(FileNotFoundError, match="aug_gt/0.0_0/2008_000002.png: missing file"):
+        PascalContextEdges(tmp_path)
+
+
+def test_rotations_and_flips_are_exact_and_ordered(tmp_path):
+    _multicue(tmp_path)
+    base = MulticueEdges(tmp_path)
+    ds = EdgeVariants(base, rotations=(0, 90, 180, 270), flip=True)
+    assert len(ds) == 2 * 8  # the paper's 4 angles x (as is, flipped)
+    names = [ds[i]["name"] for i in range(8)]
+    assert names == [f"0001_left_0010@{a}{f}" for a in (0, 90, 180, 270) for f in ("", "f")]
+    img, edge = base[0]["image"], base[0]["edge"]
+    r90 = ds[2]
+    assert r90["image"].shape == (3, W, H) and torch.equal(r90["edge"], torch.rot90(edge, 1, (1, 2)))
+    # Counter-clockwise: the top-right pixel goes to the top-left.
+    assert r90["edge"][0, 0, 0] == edge[0, 0, W - 1]
+    assert torch.equal(ds[5]["image"], torch.flip(torch.rot90(img, 2, (1, 2)), (2,)))  # 180, flipped
+    assert torch.equal(ds[8]["edge"], base[1]["edge"])  # sample 1, variant 0
+    for bad in ((45,), (0, 0), ()):
+        with pytest.raises(ValueError, match="rotations: expected distinct angles"):
+            EdgeVariants(base, rotations=bad)
+
+
+def test_edge_mix_of_the_paper(tmp_path):
+    _multicue(tmp_path / "mc")
+    _pascal(tmp_path / "pascal")
+    mix = EdgeMix({"multicue": EdgeVariants(MulticueEdges(tmp_path / "mc"), (0, 90, 180, 270), True),
+                   "pascal_context": EdgeVariants(PascalContextEdges(tmp_path / "pascal"), flip=True)})
+    assert len(mix) == 2 * 8 + 2 * 2 and mix.names == ["multicue", "pascal_context"]
+    assert mix[16]["name"] == "0.0_0/2008_000002@0" and mix[17]["name"] == "0.0_0/2008_000002@0f"

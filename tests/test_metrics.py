@@ -6,6 +6,9 @@ import torch
 from edgestereo.metrics import (
     DisparityMetrics,
     EdgeMetrics,
+    RegionMetrics,
+    boundary_band,
+    kitti_regions,
     default_tolerance,
     disparity_metrics,
     edge_match_counts,
@@ -16,7 +19,7 @@ PRED = torch.tensor([[1.0, 2.0, 3.0, 10.0], [0.0, 5.0, 105.0, 7.0]])
 GT = torch.tensor([[1.5, 4.0, 6.5, 4.0], [0.0, 60.0, 100.0, 7.0]])
 VALID = torch.tensor([[True, True, True, True], [False, True, True, True]])
 # errors over the 7 valid pixels: 0.5, 2, 3.5, 6 | 55, 5, 0
-#   epe = 72 / 7; > 1: 5 of 7; > 2: 4 (2 is not > 2); > 3: 4; > 5: 2 (5 is not > 5)
+#   epe = 72 / 7; > 1: 5 of 7; > 2: 4 (2 is not > 2); > 3: 4; > 4: 3; > 5: 2 (5 is not > 5)
 #   D1: e > 3 and e > 5 % of gt: 3.5 (> 0.325), 6 (> 0.2), 55 (> 3); e = 5 at gt 100 is not > 5 -> 3 of 7
 
 
@@ -27,8 +30,55 @@ def test_disparity_metrics_by_hand():
     assert m["bad1"] == pytest.approx(100 * 5 / 7)
     assert m["bad2"] == pytest.approx(100 * 4 / 7)
     assert m["bad3"] == pytest.approx(100 * 4 / 7)
+    assert m["bad4"] == pytest.approx(100 * 3 / 7)  # Table 9's > 4 px
     assert m["bad5"] == pytest.approx(100 * 2 / 7)
     assert m["d1"] == pytest.approx(100 * 3 / 7)
+
+
+# KITTI 2015's object map over PRED / GT: foreground at (0, 2), (0, 3), (1, 1) and the invalid (1, 0).
+OBJ = torch.tensor([[0, 0, 3, 3], [1, 2, 0, 0]], dtype=torch.uint8)
+#   fg valid errors 3.5 (gt 6.5), 6 (gt 4), 55 (gt 60): all D1 outliers -> D1-fg 100 %, EPE 64.5 / 3
+#   bg valid errors 0.5, 2, 5 (gt 100: 5 is not > 5 % of 100), 0 -> D1-bg 0 %, EPE 7.5 / 4
+
+
+def test_kitti_d1_by_region_by_hand():
+    regions = kitti_regions(OBJ)
+    assert regions["fg"].tolist() == [[False, False, True, True], [True, True, False, False]]
+    acc = RegionMetrics(["bg", "fg", "all"])
+    acc.update(PRED[:1], GT[:1], VALID[:1], {k: v[:1] for k, v in regions.items()})
+    acc.update(PRED[1:], GT[1:], VALID[1:], {k: v[1:] for k, v in regions.items()})
+    m = acc.compute()
+    assert (m["fg"]["count"], m["bg"]["count"], m["all"]["count"]) == (3, 4, 7)
+    assert m["fg"]["d1"] == pytest.approx(100.0) and m["fg"]["epe"] == pytest.approx(64.5 / 3)
+    assert m["bg"]["d1"] == pytest.approx(0.0) and m["bg"]["epe"] == pytest.approx(7.5 / 4)
+    assert m["all"]["d1"] == pytest.approx(100 * 3 / 7)
+    with pytest.raises(ValueError, match="unknown"):
+        acc.update(PRED, GT, VALID, {"sky": regions["fg"]})
+    with pytest.raises(ValueError, match=r"regions\['fg'\]: expected the shape of gt"):
+        acc.update(PRED, GT, VALID, {"fg": regions["fg"][:1]})
+
+
+def test_boundary_band_by_hand():
+    e = torch.zeros(5, 5)
+    e[2, 2] = 1.0
+    assert boundary_band(e, 0).sum() == 1
+    plus = boundary_band(e, 1)  # Euclidean distance <= 1: the pixel and its 4 neighbours
+    assert plus.sum() == 5 and plus[1, 2] and plus[2, 1] and not plus[1, 1]
+    assert boundary_band(e, 2).sum() == 13  # 1 + 4 at distance 1, 4 at sqrt(2), 4 at 2
+    corner = torch.zeros(1, 1, 4, 4)
+    corner[..., 0, 0] = 0.7
+    corner[..., 3, 3] = 0.4  # below the threshold 0.5: not an edge
+    band = boundary_band(corner, 1)
+    assert band.shape == corner.shape and band.sum() == 3  # cut by the border
+    assert boundary_band(corner, 1, threshold=0.3).sum() == 6
+    # Scoring only near boundaries: PRED / GT with an edge at (0, 3): pixels (0, 2), (0, 3), (1, 3).
+    edge = torch.zeros(2, 4)
+    edge[0, 3] = 1
+    m = disparity_metrics(PRED, GT, VALID & boundary_band(edge, 1))
+    assert m["count"] == 3 and m["epe"] == pytest.approx((3.5 + 6 + 0) / 3)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="band"):
+            boundary_band(e, bad)
 
 
 def test_disparity_metrics_gt_range_and_invalid_values():

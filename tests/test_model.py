@@ -13,7 +13,7 @@ import pytest
 import torch
 import torch.nn as nn
 
-from edgestereo.model import EdgeStereo, tiny_config
+from edgestereo.model import EdgeStereo, full_config, tiny_config
 from edgestereo.model.__main__ import main as model_cli
 from edgestereo.model.__main__ import parameter_report
 from edgestereo.model.layers import Add, Concat, ConvBlock, DeconvBlock, upsample
@@ -47,12 +47,14 @@ EDGE = (
        for i in range(1, 5)]
     + [(f"conv4_{i}", 1, 512 if i == 1 else 1024, 8, 1024, 8, "-") for i in range(1, 7)]
 )
-for k, (cin, s) in enumerate([(128, 2), (256, 4), (512, 8), (1024, 8)], start=1):
-    EDGE += [(f"edge_side{k}_conv1", 1, cin, s, 64, s, 3),
-             (f"edge_side{k}_conv2", 1, 64, s, 32, s, 3)]
+# The side branches, Table 1's names (conv1_3_edge_1 ... conv4_6_edge_i) and our RCF side score.
+SIDE_TAPS = ["conv1_3", "conv2_3", "conv3_4", "conv4_6"]
+for tap, (cin, s) in zip(SIDE_TAPS, [(128, 2), (256, 4), (512, 8), (1024, 8)]):
+    EDGE += [(f"{tap}_edge_1", 1, cin, s, 64, s, 3),
+             (f"{tap}_edge", 1, 64, s, 32, s, 3)]
     if s > 2:
-        EDGE += [(f"edge_side{k}_up", 1, 32, s, 32, 2, "-")]
-    EDGE += [(f"edge_side{k}_score", 1, 32, 2, 1, 2, 1)]
+        EDGE += [(f"{tap}_edge_i", 1, 32, s, 32, 2, "-")]
+    EDGE += [(f"{tap}_edge_score", 1, 32, 2, 1, 2, 1)]
 EDGE += [
     ("conv_edge", 1, 128, 2, 128, 2, 1),
     ("edge_score", 1, 128, 2, 1, 2, 1),
@@ -92,7 +94,7 @@ RP1 = [
 ]
 TABLE1 = {"stem": STEM, "edge": EDGE, "matching": MATCHING, "encoder": ENCODER,
           "decoder": DECODER, "rp1": RP1}
-NO_BN_RELU = {"edge_score", "disp_2", "disp_res_1"} | {f"edge_side{k}_score" for k in range(1, 5)}
+NO_BN_RELU = {"edge_score", "disp_2", "disp_res_1"} | {f"{tap}_edge_score" for tap in SIDE_TAPS}
 STRIDE2 = {"conv1_1", "conv3_1", "res3_1", "conv_edge_trans", "max_pool1", "pool_corr"}
 DILATION = {**{f"conv4_{i}": 2 for i in range(1, 7)}, **{f"res4_{i}": 2 for i in range(1, 7)},
             **{f"res5_{i}": 4 for i in range(1, 4)}}
@@ -183,7 +185,7 @@ def test_bottleneck_widths_follow_resnet50():
 
 @pytest.mark.parametrize("use_edge", [True, False])
 @pytest.mark.parametrize("pyramid,scales", [("RP_2", [2, 1]), ("RP_4", [4, 2, 1]),
-                                            ("RP_8", [8, 4, 2, 1])])
+                                            ("RP_8", [8, 4, 2, 1]), ("no_RP", [1]), ("cascade", [1, 1])])
 def test_every_variant_forward_backward_odd_size(pyramid, scales, use_edge):
     torch.manual_seed(0)
     model = EdgeStereo.tiny(pyramid=pyramid, use_edge=use_edge, ops="reference")
@@ -219,13 +221,101 @@ def test_without_edge_the_hybrid_feature_has_225_channels():
     assert model.encoder.res2_1.conv1[0].in_channels == 225
 
 
+def test_no_rp_decoder_is_three_deconvolutions_and_one_convolution():
+    """Table 3's no_RP: "3 deconvolutional blocks and 1 convolutional layer" to full size."""
+    model = EdgeStereo(pyramid="no_RP", ops="reference")
+    dec = model.decoder
+    assert dec.names == ["disp_deconv1", "disp_deconv2", "disp_deconv3", "disp_1"]
+    chans = [(getattr(dec, n)[0].in_channels, getattr(dec, n)[0].out_channels) for n in dec.names]
+    assert chans == [(512, 256), (256, 128), (128, 32), (32, 1)]
+    assert all(isinstance(getattr(dec, n), DeconvBlock) for n in dec.names[:3])
+    assert len(dec.disp_1) == 1  # no BN/ReLU on the regression layer
+    assert model.residual_scales == [] and model.cascade is None
+    assert not any(name.startswith("rp") for name, _ in model.named_children())
+
+
+def test_cascade_refines_the_no_rp_disparity():
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(pyramid="cascade", max_disp=8, ops="reference").eval()
+    base = EdgeStereo.tiny(pyramid="no_RP", max_disp=8, ops="reference").eval()
+    missing, unexpected = base.load_state_dict(model.state_dict(), strict=False)
+    assert not missing and all(k.startswith("cascade.") for k in unexpected)
+    left, right = torch.randn(1, 3, 24, 40), torch.randn(1, 3, 24, 40)
+    with torch.no_grad():
+        out, ref = model(left, right), base(left, right)
+        torch.testing.assert_close(out["disparities"][0], ref["disparity"], rtol=0, atol=0)
+        assert out["names"] == ["s1", "cascade"] and out["scales"] == [1, 1]
+        # A zero residual head: the cascaded network returns its input.
+        model.cascade.casc_res[0].weight.zero_()
+        model.cascade.casc_res[0].bias.zero_()
+        torch.testing.assert_close(model(left, right)["disparity"], ref["disparity"], rtol=0, atol=0)
+
+
+def test_edge_branch_without_embedding():
+    """Table 2's "baseline + edge-aware smoothness": the edge branch exists (its edge map
+    drives the smoothness loss) but the hybrid feature has no edge channels."""
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(width=1.0, embed_edge=False, ops="reference")
+    assert model.edge is not None and not hasattr(model.matching, "conv_edge_trans")
+    assert model.matching.out_channels == 225 and model.config["embed_edge"] is False
+    left, right = torch.randn(1, 3, 24, 40), torch.randn(1, 3, 24, 40)
+    out = model(left, right)
+    assert out["edge"] is not None
+    out["disparity"].abs().mean().backward()
+    assert all(p.grad is None for p in model.edge_parameters())  # no path but the smoothness loss
+
+
+def test_torchvision_stem_variant():
+    model = EdgeStereo(stem="resnet", blocks=(1, 1, 1, 1), ops="reference")
+    assert model.stem.names == ["conv1"] and model.stem.conv1[0].kernel_size == (7, 7)
+    assert model.stem.conv1[0].stride == (2, 2) and model.stem.out_channels == 64
+    assert model.edge.conv2_1.conv1[0].in_channels == 64 and model.edge.taps[0] == "conv1"
+    assert hasattr(model.edge, "conv1_edge_1") and model.matching.conv_trans[0].in_channels == 64
+    assert model.rp1.disp_ref[0].in_channels == 64
+    out = model(torch.randn(1, 3, 24, 40), torch.randn(1, 3, 24, 40))
+    assert out["disparity"].shape == (1, 1, 24, 40)
+
+
+def test_imagenet_input_normalisation():
+    torch.manual_seed(0)
+    norm = EdgeStereo.tiny(input_norm="imagenet", ops="reference").eval()
+    plain = EdgeStereo.tiny(ops="reference").eval()
+    plain.load_state_dict(norm.state_dict())  # the statistics are not weights
+    left, right = torch.rand(1, 3, 24, 40), torch.rand(1, 3, 24, 40)
+    mean, std = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1), torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1)
+    with torch.no_grad():
+        a, b = norm(left, right), plain((left - mean) / std, (right - mean) / std)
+    torch.testing.assert_close(a["disparity"], b["disparity"])
+    torch.testing.assert_close(a["edge"], b["edge"])
+
+
+def test_checkpoints_with_the_old_side_branch_names_load():
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(ops="reference")
+    state = model.state_dict()
+    old = {}
+    renames = {v: k for k, v in model.edge.legacy_names().items()}
+    for key, value in state.items():
+        parts = key.split(".")
+        if parts[0] == "edge" and parts[1] in renames:
+            parts[1] = renames[parts[1]]
+        old[".".join(parts)] = value
+    assert "edge.edge_side1_conv1.0.weight" in old and "edge.edge_side4_score.0.bias" in old
+    # The tiny preset's taps are the last blocks of one-block stages: conv2_1, conv3_1, conv4_1.
+    assert model.edge.taps == ["conv1_3", "conv2_1", "conv3_1", "conv4_1"]
+    fresh = EdgeStereo.tiny(ops="reference")
+    fresh.load_state_dict(old)  # strict: every key found under its new name
+    for key, value in state.items():
+        assert torch.equal(fresh.state_dict()[key], value), key
+
+
 def test_gradients_reach_the_edge_branch_through_the_embedding():
     torch.manual_seed(0)
     model = EdgeStereo.tiny(ops="reference")
     left, right = torch.randn(2, 3, 40, 72), torch.randn(2, 3, 40, 72)
     model(left, right)["disparity"].abs().mean().backward()  # a disparity-only loss
     edge = model.edge
-    for layer in [edge.conv_edge, edge.conv4_1, edge.conv2_1, edge.edge_side1_conv1]:
+    for layer in [edge.conv_edge, edge.conv4_1, edge.conv2_1, edge.conv1_3_edge_1]:
         grads = [p.grad for p in layer.parameters()]
         assert all(g is not None and g.abs().sum() > 0 for g in grads)
     # The edge score is not on that path: it is the embedding (conv_edge_trans) that links.
@@ -302,7 +392,8 @@ def test_parameter_groups_partition_the_model():
 
 def test_tiny_preset_and_width_scaling():
     model = EdgeStereo.tiny(ops="reference")
-    assert model.config == tiny_config()
+    assert model.config == full_config(tiny_config())
+    assert {k: model.config[k] for k in tiny_config()} == {**tiny_config(), "blocks": (1, 1, 1, 1)}
     assert EdgeStereo.tiny(pyramid="RP_2", ops="reference").config["pyramid"] == "RP_2"
     assert sum(p.numel() for p in model.parameters()) < 1_000_000
     with pytest.raises(TypeError, match="unknown"):
@@ -373,6 +464,9 @@ def test_bad_images(left, right, exc, match):
     (dict(blocks=(1, 1, 1)), ValueError, "blocks: expected 4"),
     (dict(blocks=(1, 0, 1, 1)), ValueError, "blocks: expected"),
     (dict(use_edge="yes"), TypeError, "use_edge: expected a bool"),
+    (dict(use_edge=False, embed_edge=True), ValueError, "embed_edge: the edge feature embedding needs"),
+    (dict(stem="vgg"), ValueError, "stem: expected one of"),
+    (dict(input_norm="bgr"), ValueError, "input_norm: expected one of"),
     (dict(ops="cuda"), ValueError, "ops: expected one of"),
 ])
 def test_bad_config(kwargs, exc, match):

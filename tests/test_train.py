@@ -24,7 +24,7 @@ import torch
 from edgestereo.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from edgestereo.config import DEFAULTS, ConfigError, load_config, model_config, validate
 from edgestereo.model import EdgeStereo
-from edgestereo.schedule import PolySchedule, poly_lr
+from edgestereo.schedule import PolySchedule, StepSchedule, make_schedule, poly_lr, step_lr
 from edgestereo.train import (CHECKPOINT_NAME, LOG_NAME, PLOT_NAME, StageBatches, TrainingInterrupted,
                               Stepper, main, set_stage_mode, stage_parts, train)
 from edgestereo import distributed as D
@@ -71,7 +71,46 @@ def test_paper_yaml_is_the_defaults():
     assert cfg["stage2"]["momentum"] == 0.9 and cfg["stage2"]["power"] == 0.9
     assert cfg["data"]["crop"] == [321, 513] and cfg["data"]["scale_range"] == [0.5, 2.0]
     assert cfg["loss"]["weights_r"] == [0.6, 0.8, 1.0] and cfg["loss"]["weights_sm"] == [0.06, 0.08, 0.1]
-    assert model_config(cfg) == dict(pyramid="RP_4", max_disp=96, use_edge=True, width=1.0, blocks=[3, 4, 6, 3])
+    assert model_config(cfg) == dict(pyramid="RP_4", max_disp=96, use_edge=True, width=1.0, blocks=[3, 4, 6, 3],
+                                     embed_edge=True, stem="deep", input_norm="none")
+
+
+def test_paper_yaml_is_the_papers_recipe():
+    """The values of "Implementation Details", stage by stage (the paper's numbers, typed in here
+    from the paper, not read back from the file)."""
+    cfg = load_config("paper")
+    s1, s2, s3 = cfg["stage1"], cfg["stage2"], cfg["stage3"]
+    assert (s1["batch_size"], s1["lr"], s1["momentum"], s1["weight_decay"], s1["iterations"]) == (16, 0.01, 0.9, 2e-4, 40000)
+    assert (s1["schedule"], s1["step_size"], s1["gamma"], s1["crop"]) == ("step", 10000, 0.1, [513, 513])
+    assert not s1["random_scale"] and not s1["photometric"]
+    for s in (s2, s3):
+        assert (s["batch_size"], s["momentum"], s["weight_decay"], s["iterations"]) == (16, 0.9, 1e-4, 200000)
+        assert (s["schedule"], s["power"], s["optimizer"]) == ("poly", 0.9, "sgd")
+    assert (s2["lr"], s3["lr"]) == (0.01, 0.002)
+    assert all(cfg[f"stage{k}"]["freeze_stem"] == "auto" for k in (1, 2, 3))
+    edge = cfg["data"]["edge"]
+    assert edge["name"] == "mix" and sorted(edge["parts"]) == ["multicue", "pascal_context"]
+    assert edge["parts"]["multicue"]["rotations"] == [0, 90, 180, 270] and edge["parts"]["multicue"]["flip"]
+    assert edge["parts"]["pascal_context"]["rotations"] == [0] and edge["parts"]["pascal_context"]["flip"]
+    assert cfg["data"]["val"]["protocol"] == 2 and cfg["loss"]["beta"] == 2.0
+    kitti, midd = load_config("paper_kitti"), load_config("paper_middlebury")
+    assert (kitti["stage3"]["iterations"], kitti["stage3"]["lr"]) == (50000, 0.002)
+    assert (midd["stage3"]["iterations"], midd["stage3"]["lr"], midd["stage3"]["batch_size"]) == (10000, 0.002, 16)
+    for c in (kitti, midd):
+        assert c["stage1"]["iterations"] == 0 and c["stage2"]["iterations"] == 0
+
+
+def test_paper_yaml_labels_every_value():
+    """Every value line of paper.yaml says where it comes from ([paper] or [ours]), or is a
+    null / structural key documented by its neighbour; and no label claims what the old file
+    wrongly claimed."""
+    text = (REPO / "edgestereo/configs/paper.yaml").read_text()
+    edge_section = text.split("\n  edge:")[1].split("\n  val:")[0]
+    assert "not at hand" not in text and "BSDS" not in edge_section and "multicue" in edge_section
+    for key in ("iterations", "batch_size", "lr", "weight_decay", "schedule", "momentum", "optimizer"):
+        lines = [ln for ln in text.splitlines() if ln.strip().startswith(f"{key}:")]
+        labelled = [ln for ln in lines if "[paper" in ln or "[ours" in ln]
+        assert len(labelled) >= 3, f"{key}: {lines}"
 
 
 def test_overrides_parse_yaml_and_check_keys():
@@ -100,6 +139,28 @@ def test_config_file_errors_name_the_file(tmp_path):
 
 
 # ----------------------------------------------------------------------------- schedule, data order
+
+def test_step_schedule_divides_by_ten_every_step_size():
+    assert step_lr(0.01, 0, 10000) == 0.01 and step_lr(0.01, 9999, 10000) == 0.01
+    assert step_lr(0.01, 10000, 10000) == pytest.approx(0.001, rel=1e-12)
+    assert step_lr(0.01, 39999, 10000) == pytest.approx(1e-5, rel=1e-12)
+    with pytest.raises(ValueError, match="step_size"):
+        step_lr(0.01, 0, 0)
+    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
+    s = make_schedule(opt, {"schedule": "step", "lr": 1.0, "iterations": 6, "power": 0.9, "step_size": 2, "gamma": 0.5})
+    assert isinstance(s, StepSchedule)
+    seen = []
+    for _ in range(6):
+        seen.append(s.apply())
+        s.step()
+    assert seen == [1.0, 1.0, 0.5, 0.5, 0.25, 0.25]
+    state = s.state_dict()
+    poly = PolySchedule(opt, 1.0, 6)
+    with pytest.raises(ValueError, match="checkpoint has a step schedule, this run poly"):
+        poly.load_state_dict(state)
+    with pytest.raises(ConfigError, match="stage1.schedule"):
+        load_config("tiny_synthetic", ["stage1.schedule=cosine"])
+
 
 def test_poly_schedule():
     assert poly_lr(0.01, 0, 10) == 0.01
@@ -146,7 +207,7 @@ def test_stage_freezes_the_right_parts(stage):
     model = EdgeStereo.tiny(max_disp=8, ops="reference")
     params = set_stage_mode(model, stage)
     trained, frozen = stage_parts(model, stage)
-    names = {1: {"stem", "edge"}, 2: {"matching", "encoder", "decoder", "rp2", "rp1"},
+    names = {1: {"edge"}, 2: {"matching", "encoder", "decoder", "rp2", "rp1"},
              3: {"edge", "matching", "encoder", "decoder", "rp2", "rp1"}}[stage]
     by_name = dict(model.named_children())
     assert {n for n, m in by_name.items() if any(m is t for t in trained)} == names
@@ -177,7 +238,7 @@ def test_stage_freezes_the_right_parts(stage):
 def test_freeze_stem_false_trains_the_stem_too():
     torch.manual_seed(0)
     model = EdgeStereo.tiny(max_disp=8, ops="reference")
-    for stage, names in ((2, {"stem", "matching", "encoder", "decoder", "rp2", "rp1"}),
+    for stage, names in ((1, {"stem", "edge"}), (2, {"stem", "matching", "encoder", "decoder", "rp2", "rp1"}),
                          (3, {"stem", "edge", "matching", "encoder", "decoder", "rp2", "rp1"})):
         trained, frozen = stage_parts(model, stage, freeze_stem=False)
         by_name = dict(model.named_children())
@@ -491,3 +552,49 @@ def test_ddp_two_processes_equal_single_process_micro_batches(tmp_path):
     init = EdgeStereo(**model_config(cfg), ops="reference").state_dict()
     for part in ("stem.", "edge.", "matching.", "rp1."):  # every stage moved its weights
         assert any(not torch.equal(init[k], ref[k]) for k in ref if k.startswith(part)), part
+
+
+# ----------------------------------------------------------------------------- fine-tuning
+
+def test_init_from_loads_weights_only_with_a_new_config(tmp_path, capsys):
+    pre = train(small_config(), tmp_path / "pre", progress=False)
+    pre_state = load_checkpoint(pre["checkpoint"])
+    # The fine-tuning run: stage 3 only, another lr and schedule, model keys left to the checkpoint.
+    cfg = small_config("stage1.iterations=0", "stage2.iterations=0", "stage3.iterations=2", "stage3.lr=0.0005",
+                       "stage3.optimizer=sgd", "stage3.freeze_stem=auto", f"train.init_from={pre['checkpoint']}",
+                       "model.max_disp=null", "train.zero_init_residual=true")
+    res = train(cfg, tmp_path / "ft", progress=False)
+    out = capsys.readouterr().out
+    assert f"weights from {pre['checkpoint']}" in out and "stem frozen (weights of" in out
+    assert "train.zero_init_residual and train.constant_init_coarse: not applied" in out
+    assert res["stages"][1]["iterations"] == 0 and res["stages"][3]["iterations"] == 2
+    # A new schedule and optimizer: this config's SGD at lr 0.0005, poly over its 2 iterations (the
+    # pre-training ended its stage 3 with AdamW at rate 0).
+    rows = [r for r in csv_rows(tmp_path / "ft" / LOG_NAME) if r["kind"] == "train"]
+    assert [(r["stage"], r["iteration"]) for r in rows] == [("3", "1"), ("3", "2")]
+    assert [float(r["lr"]) for r in rows] == pytest.approx([0.0005, 0.0005 * 0.5 ** 0.9], rel=1e-5)
+    stage3 = [line for line in out.splitlines() if line.startswith("stage 3:")][-1]  # the fine-tuning's
+    assert "adamw" not in stage3 and "lr 0.0005 (poly 0.9)" in stage3
+    state = load_checkpoint(res["checkpoint"])
+    assert state["config"]["max_disp"] == 8  # from the checkpoint
+    # The stem is frozen (it holds the checkpoint's trained weights): still exactly the checkpoint's.
+    for k, v in pre_state["model"].items():
+        if k.startswith("stem."):
+            assert torch.equal(state["model"][k], v), k
+    changed = [k for k, v in pre_state["model"].items() if not torch.equal(state["model"][k], v)]
+    assert changed and not any(k.startswith("stem.") for k in changed)
+
+
+def test_init_from_refusals(tmp_path):
+    pre = train(small_config("stage1.iterations=1", "stage2.iterations=1", "stage3.iterations=0"),
+                tmp_path / "pre", progress=False)
+    with pytest.raises(CheckpointError, match="max_disp"):
+        train(small_config("model.max_disp=16", f"train.init_from={pre['checkpoint']}"), tmp_path / "a", progress=False)
+    with pytest.raises(ConfigError, match="set only one of the two"):
+        small_config(f"train.init_from={pre['checkpoint']}", "model.pretrained_stem=x.pth")
+    with pytest.raises(CheckpointError, match="--init-from"):
+        train(small_config(f"train.init_from={tmp_path / 'none.pt'}"), tmp_path / "b", progress=False)
+    # The command line: --init-from sets train.init_from (a path, not parsed as YAML).
+    code = main(["-c", "tiny_synthetic", "--init-from", str(tmp_path / "none.pt"), "-o", str(tmp_path / "c"),
+                 "--no-progress"])
+    assert code == 2

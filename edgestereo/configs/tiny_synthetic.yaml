@@ -39,7 +39,9 @@ stage1:
   iterations: 100
   batch_size: 8
   lr: 0.01
+  schedule: poly                  # [ours] the paper's step schedule (x0.1 every 10K) is for 40K iterations
   crop: [48, 96]
+  photometric: true               # [ours] colour shift and contrast as in stages 2-3 (the paper's stage 1 has none)
 stage2:
   iterations: 1400
   batch_size: 8
@@ -58,6 +60,7 @@ stage3:
   freeze_stem: false              # [ours] as stage 2
 
 train:
+  micro_batches: 1                # [ours] the whole batch of 8 at once (the paper's 16 in 8 shares of 2)
   log_every: 50
   checkpoint_every: 500
   zero_init_residual: true        # [ours] each residual step starts as the identity (see edgestereo.train)

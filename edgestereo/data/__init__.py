@@ -4,7 +4,7 @@ Every dataset yields the sample dicts described in :mod:`edgestereo.data.base`.
 """
 from .augment import AugmentedDataset, StereoAugment
 from .base import FileStereoDataset, StereoRecord
-from .edges import EdgeDataset
+from .edges import EdgeDataset, EdgeMix, EdgeVariants, MulticueEdges, PascalContextEdges
 from .kitti import KITTI2012_VAL_INDICES, KITTIStereo
 from .middlebury import Middlebury, read_middlebury_disparity
 from .pfm import read_pfm, write_pfm
@@ -28,6 +28,10 @@ __all__ = [
     "FileStereoDataset",
     "StereoRecord",
     "EdgeDataset",
+    "EdgeMix",
+    "EdgeVariants",
+    "MulticueEdges",
+    "PascalContextEdges",
     "KITTI2012_VAL_INDICES",
     "KITTIStereo",
     "Middlebury",

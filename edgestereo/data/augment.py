@@ -9,7 +9,10 @@ For a sample (see :mod:`edgestereo.data.base`), with draws from a ``numpy.random
    (values times the horizontal factor, sparse ground truth never averaged), edge maps with
    :func:`~edgestereo.data.resize.resize_edge`, masks by nearest neighbour;
 2. a random crop of ``crop_size = (h, w)`` (``(321, 513)`` in the paper), the same window for
-   every key;
+   every key. With ``pad=True`` a sample smaller than the crop (stage 1's PASCAL images under
+   513 x 513) is first padded on the bottom and right: images with their mean colour, edge
+   maps with NaN (ignored by :func:`~edgestereo.losses.class_balanced_bce`), disparities as
+   invalid. Without it such a sample is an error (the scaling above never leaves one);
 3. contrast ``c ~ U(0.8, 1.2)`` and colour shift ``delta_k ~ U(-20, 20) / 255`` per channel:
    ``x' = clip(c (x - m) + m + delta, 0, 1)`` with ``m`` the image's mean. Left and right get the
    same draws, so that corresponding pixels stay alike (the matching cue).
@@ -47,7 +50,8 @@ class StereoAugment:
     """Callable ``augment(sample, rng) -> sample``; see the module docstring.
 
     ``crop_size=None`` skips the crop; ``scale_range=None`` skips the scaling; ``color_shift`` is
-    in [0, 1] image units (default 20 / 255); ``contrast_range=None`` skips the contrast change.
+    in [0, 1] image units (default 20 / 255); ``contrast_range=None`` skips the contrast change;
+    ``pad=True`` pads samples smaller than the crop.
     """
 
     def __init__(
@@ -56,6 +60,7 @@ class StereoAugment:
         scale_range=(0.5, 2.0),
         color_shift: float = 20.0 / 255.0,
         contrast_range=(0.8, 1.2),
+        pad: bool = False,
     ):
         if crop_size is not None:
             if len(crop_size) != 2 or any(isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in crop_size):
@@ -67,11 +72,14 @@ class StereoAugment:
             raise ValueError(f"color_shift: expected a shift in [0, 1] image units, got {color_shift}")
         self.color_shift = float(color_shift)
         self.contrast_range = None if contrast_range is None else _pair("contrast_range", contrast_range)
+        if not isinstance(pad, bool):
+            raise TypeError(f"pad: expected a bool, got {pad!r}")
+        self.pad = pad
 
     def __repr__(self) -> str:
         return (
             f"StereoAugment(crop_size={self.crop_size}, scale_range={self.scale_range}, "
-            f"color_shift={self.color_shift:.4g}, contrast_range={self.contrast_range})"
+            f"color_shift={self.color_shift:.4g}, contrast_range={self.contrast_range}, pad={self.pad})"
         )
 
     def __call__(self, sample: dict, rng: np.random.Generator) -> dict:
@@ -115,9 +123,25 @@ class StereoAugment:
             s["noc"] = resize_mask(s["noc"], size)
         return s
 
+    def _pad(self, s: dict, ph: int, pw: int) -> dict:
+        fill = {"edge": float("nan"), "disparity": 0.0, "valid": False, "noc": False}
+        for k in _KNOWN:
+            if k not in s:
+                continue
+            x = s[k]
+            out = x.new_full((*x.shape[:-2], x.shape[-2] + ph, x.shape[-1] + pw), fill.get(k, 0))
+            if k in _IMAGES:  # the image's mean colour: zero after mean subtraction, as Caffe pads
+                out[:] = x.mean(dim=(-2, -1), keepdim=True)
+            out[..., : x.shape[-2], : x.shape[-1]] = x
+            s[k] = out
+        return s
+
     def _crop(self, s: dict, rng) -> dict:
         ch, cw = self.crop_size
         h, w = next(s[k] for k in _IMAGES if k in s).shape[-2:]
+        if self.pad and (h < ch or w < cw):
+            s = self._pad(s, max(ch - h, 0), max(cw - w, 0))
+            h, w = max(h, ch), max(w, cw)
         if h < ch or w < cw:
             raise ValueError(f"crop_size: {self.crop_size} is larger than the (scaled) sample {(h, w)}")
         top, left = int(rng.integers(0, h - ch + 1)), int(rng.integers(0, w - cw + 1))

@@ -7,6 +7,7 @@ Directory layouts (as the official archives unpack)::
     root/training/colored_1/NNNNNN_10.png  right  root/training/image_3/NNNNNN_10.png
     root/training/disp_occ/NNNNNN_10.png   GT     root/training/disp_occ_0/NNNNNN_10.png
     root/training/disp_noc/NNNNNN_10.png   GT     root/training/disp_noc_0/NNNNNN_10.png
+                                                  root/training/obj_map/NNNNNN_10.png  objects
     root/testing/colored_{0,1}/...                root/testing/image_{2,3}/...
 
 Ground truth is a 16-bit PNG, ``d = p / 256`` and ``p = 0`` for "no ground truth"
@@ -14,8 +15,14 @@ Ground truth is a 16-bit PNG, ``d = p / 256`` and ``p = 0`` for "no ground truth
 
 Splits: ``"train"`` (training pairs minus the validation indices), ``"val"``, ``"trainval"``
 (all training pairs) and ``"test"`` (no ground truth). For KITTI 2012 the validation indices
-default to the EdgeStereo paper's 34 pairs (:data:`KITTI2012_VAL_INDICES`); the paper gives no
-KITTI 2015 split, so ``"train"``/``"val"`` on 2015 need ``val_indices``.
+default to the EdgeStereo paper's 34 pairs (:data:`KITTI2012_VAL_INDICES`, from its footnote).
+For KITTI 2015 the paper uses the 160 / 40 split of Luo et al. (2016) without listing it, and
+Luo et al.'s code draws it as a random permutation of the 200 pairs, so ``"train"``/``"val"`` on
+2015 need ``val_indices`` (the 40 validation pair numbers).
+
+``obj_map=True`` (KITTI 2015 training pairs) adds ``"obj_map"``, a bool ``Tensor[1, H, W]``
+that is true on foreground objects (the benchmark's ``obj_map`` PNG: 0 = background, > 0 = an
+object), for D1-bg / D1-fg (:func:`edgestereo.metrics.kitti_regions`).
 """
 from __future__ import annotations
 
@@ -23,7 +30,11 @@ import glob
 import os
 import re
 
-from .base import FileStereoDataset, StereoRecord, require_dir
+import numpy as np
+import torch
+from PIL import Image
+
+from .base import FileStereoDataset, StereoRecord, map_to_tensor, require_dir, require_files
 from .png import read_kitti_disparity
 
 __all__ = ["KITTIStereo", "KITTI2012_VAL_INDICES"]
@@ -44,9 +55,12 @@ _FRAME = re.compile(r"^(\d{6})_10\.png$")
 class KITTIStereo(FileStereoDataset):
     """KITTI ``year`` (2012 or 2015) pairs of ``split``; ``gt="occ"`` (all pixels) or ``"noc"`` (non-occluded)."""
 
-    def __init__(self, root, year: int = 2015, split: str = "trainval", gt: str = "occ", val_indices=None):
+    def __init__(self, root, year: int = 2015, split: str = "trainval", gt: str = "occ", val_indices=None,
+                 obj_map: bool = False):
         if year not in _DIRS:
             raise ValueError(f"year: expected 2012 or 2015, got {year!r}")
+        if obj_map and (year != 2015 or split == "test"):
+            raise ValueError(f"obj_map: only KITTI 2015 training pairs have object maps, not {year} {split}")
         if split not in _SPLITS:
             raise ValueError(f"split: expected one of {_SPLITS}, got {split!r}")
         if gt not in ("occ", "noc"):
@@ -83,3 +97,18 @@ class KITTIStereo(FileStereoDataset):
                 raise FileNotFoundError(f"{os.path.join(left_dir, f'{i:06d}_10.png')}: missing validation pair")
         super().__init__(records, read_kitti_disparity, f"KITTI {year} {split} under {root}")
         self.year, self.split = year, split
+        self.obj_maps = None
+        if obj_map:
+            self.obj_maps = [os.path.join(part, "obj_map", r.name + ".png") for r in records]
+            require_files(self.obj_maps)
+
+    def __getitem__(self, index: int) -> dict:
+        sample = super().__getitem__(index)
+        if self.obj_maps is not None:
+            path = self.obj_maps[index]
+            with Image.open(path) as img:
+                fg = np.asarray(img) > 0
+            if fg.ndim != 2 or fg.shape != tuple(sample["left"].shape[-2:]):
+                raise ValueError(f"{path}: object map of shape {fg.shape}, expected {tuple(sample['left'].shape[-2:])}")
+            sample["obj_map"] = map_to_tensor(fg, torch.bool)
+        return sample

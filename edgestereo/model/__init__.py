@@ -6,6 +6,6 @@ preset. The design choices the paper leaves open are documented in
 :mod:`edgestereo.model.edgestereo`; ``python -m edgestereo.model --params`` prints the
 parameter count.
 """
-from .edgestereo import PYRAMIDS, TINY, EdgeStereo, count_parameters, tiny_config
+from .edgestereo import PYRAMIDS, TINY, EdgeStereo, count_parameters, full_config, tiny_config
 
-__all__ = ["EdgeStereo", "PYRAMIDS", "TINY", "count_parameters", "tiny_config"]
+__all__ = ["EdgeStereo", "PYRAMIDS", "TINY", "count_parameters", "full_config", "tiny_config"]

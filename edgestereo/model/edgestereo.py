@@ -7,8 +7,11 @@ Data flow (channels at ``width = 1``, resolution relative to the input)::
       edge branch (left only): ... -> conv_edge (128, 1/2) -> edge_score -> edge_map
       matching: conv_trans, corr_1d (97), pool_corr (225, 1/4), conv_edge_trans (64) -> 289
       encoder: res2_* .. res5_*, disp_conv5_4 (512, 1/8)
-      decoder: disp_deconv* -> disp_conv6 -> disp_{s0}   (s0 = 2, 4, 8 for RP_2, RP_4, RP_8)
+      decoder: disp_deconv* -> disp_conv6 -> disp_{s0}   (s0 = 2, 4, 8 for RP_2, RP_4, RP_8;
+               no_RP and cascade: disp_deconv1..3 -> disp_1, Table 3's "3 deconvolutional
+               blocks and 1 convolutional layer")
       residual pyramid: rp{s} for s = s0 / 2 .. 1: disp_{s} = up(disp_{2s}) + disp_res_{s}
+      cascade only: a second network on the full-size disparity (see :mod:`.cascade`)
 
 Choices where the paper is silent (each explained where it is made):
 
@@ -20,6 +23,9 @@ Choices where the paper is silent (each explained where it is made):
   puts no artificial step at the border for the edge branch to fire on.
 - ``pool_corr`` is a 3x3 stride-2 average pool (see :mod:`.matching`).
 - The 1/2 and 1/4 features of the residual steps come from conv1_3 (see :mod:`.pyramid`).
+- no_RP's ``disp_deconv3`` has 32 output channels and the cascaded network of ``cascade``
+  is ours (see :mod:`.encoder_decoder` and :mod:`.cascade`): Table 3 describes both in one
+  sentence each.
 - Both views go through the shared stem as one batch, so BatchNorm normalises them
   with the same statistics and the correlation compares like with like.
 - Every resize follows the strided convolutions' pixel grid (see :mod:`.layers`).
@@ -41,9 +47,13 @@ from .edge_branch import EdgeBranch
 from .encoder_decoder import Decoder, Encoder
 from .layers import ConvBlock, scaled
 from .matching import MatchingModule
+from .cascade import CascadeRefinement
 from .pyramid import ResidualStep
 
-PYRAMIDS = {"RP_2": 2, "RP_4": 4, "RP_8": 8}
+# Pyramid -> the scale of the decoder's initial disparity (1/s). no_RP and cascade are Table 3's
+# models without a residual pyramid: the decoder goes to full size; cascade adds a second
+# network that predicts a full-size residual (see :mod:`.cascade`).
+PYRAMIDS = {"RP_2": 2, "RP_4": 4, "RP_8": 8, "no_RP": 1, "cascade": 1}
 PAD_MULTIPLE = 8  # the encoder's coarsest resolution, 1/8
 
 # A network small enough for tests, demos and CI: 1/8 of the channels, one bottleneck per
@@ -53,41 +63,87 @@ TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 
 
 def tiny_config(**overrides) -> dict:
     """The keyword arguments of the ``tiny`` preset (see :data:`TINY`), with ``overrides``."""
-    unknown = set(overrides) - set(TINY) - {"ops"}
+    unknown = set(overrides) - set(TINY) - {"ops", "embed_edge", "stem", "input_norm"}
     if unknown:
         raise TypeError(f"tiny_config: unknown argument(s) {sorted(unknown)}")
     return {**TINY, **overrides}
 
 
-class Stem(nn.Module):
-    """Shared feature extraction: ``Tensor[N, 3, H, W] -> Tensor[N, 128 w, H / 2, W / 2]``."""
+STEMS = ("deep", "resnet")
+INPUT_NORMS = ("none", "imagenet")
+# torchvision's ImageNet statistics (RGB in [0, 1]); the PSPNet deep-stem ports use the same.
+IMAGENET_MEAN, IMAGENET_STD = (0.485, 0.456, 0.406), (0.229, 0.224, 0.225)
 
-    def __init__(self, width: float = 1.0):
+
+class Stem(nn.Module):
+    """Shared feature extraction at 1/2, both views: ``Tensor[N, 3, H, W] -> Tensor[N, C, H / 2, W / 2]``.
+
+    ``kind="deep"`` is Table 1's (PSPNet's deep-stem ResNet-50): ``conv1_1`` 3x3 stride 2 3/64,
+    ``conv1_2`` 3x3 64/64, ``conv1_3`` 3x3 64/128 (``C = 128 w``). ``kind="resnet"`` is
+    torchvision's ResNet-50 stem, so that its ImageNet weights can be used: ``conv1`` 7x7 stride 2
+    3/64 (``C = 64 w``); not the paper's network (see :mod:`edgestereo.model.imagenet`).
+    """
+
+    def __init__(self, width: float = 1.0, kind: str = "deep"):
         super().__init__()
         s = lambda c: scaled(c, width)  # noqa: E731
-        self.conv1_1 = ConvBlock(3, s(64), stride=2)
-        self.conv1_2 = ConvBlock(s(64), s(64))
-        self.conv1_3 = ConvBlock(s(64), s(128))
-        self.out_channels = s(128)
+        self.kind = kind
+        if kind == "deep":
+            self.conv1_1 = ConvBlock(3, s(64), stride=2)
+            self.conv1_2 = ConvBlock(s(64), s(64))
+            self.conv1_3 = ConvBlock(s(64), s(128))
+            self.names, self.out_channels = ["conv1_1", "conv1_2", "conv1_3"], s(128)
+        else:
+            self.conv1 = ConvBlock(3, s(64), kernel=7, stride=2)
+            self.names, self.out_channels = ["conv1"], s(64)
+
+    @property
+    def tap(self) -> str:
+        """The name of the last layer (the first edge side branch starts from it)."""
+        return self.names[-1]
 
     def forward(self, x):
-        return self.conv1_3(self.conv1_2(self.conv1_1(x)))
+        for name in self.names:
+            x = getattr(self, name)(x)
+        return x
 
 
-def _check_config(pyramid, max_disp, use_edge, width, blocks):
+def _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm):
     if pyramid not in PYRAMIDS:
         raise ValueError(f"pyramid: expected one of {tuple(PYRAMIDS)}, got {pyramid!r}")
     if isinstance(max_disp, bool) or not isinstance(max_disp, int) or max_disp < 0:
         raise ValueError(f"max_disp: expected an int >= 0, got {max_disp!r}")
-    if not isinstance(use_edge, bool):
-        raise TypeError(f"use_edge: expected a bool, got {type(use_edge).__name__}")
+    for name, value in (("use_edge", use_edge), ("embed_edge", embed_edge)):
+        if not isinstance(value, bool):
+            raise TypeError(f"{name}: expected a bool, got {type(value).__name__}")
+    if embed_edge and not use_edge:
+        raise ValueError("embed_edge: the edge feature embedding needs the edge branch (use_edge=True)")
     if isinstance(width, bool) or not isinstance(width, (int, float)) or not width > 0:
         raise ValueError(f"width: expected a number > 0, got {width!r}")
     blocks = tuple(blocks)
     if len(blocks) != 4 or any(isinstance(n, bool) or not isinstance(n, int) or n < 1
                                for n in blocks):
         raise ValueError(f"blocks: expected 4 ints >= 1 (res2..res5), got {blocks!r}")
+    if stem not in STEMS:
+        raise ValueError(f"stem: expected one of {STEMS}, got {stem!r}")
+    if input_norm not in INPUT_NORMS:
+        raise ValueError(f"input_norm: expected one of {INPUT_NORMS}, got {input_norm!r}")
     return blocks
+
+
+def full_config(config: dict) -> dict:
+    """A model configuration (e.g. a checkpoint's) with every argument of :class:`EdgeStereo`,
+    the defaults filled in (checkpoints written before an argument existed lack it) and
+    ``embed_edge`` resolved; ``ops`` dropped."""
+    import inspect
+
+    sig = inspect.signature(EdgeStereo.__init__)
+    out = {k: p.default for k, p in sig.parameters.items() if k not in ("self", "ops")}
+    out.update({k: v for k, v in config.items() if k != "ops"})
+    if out["embed_edge"] is None:
+        out["embed_edge"] = bool(out["use_edge"])
+    out["blocks"] = tuple(out["blocks"])
+    return out
 
 
 def _check_images(left, right):
@@ -121,16 +177,23 @@ def _crop(x, h, w, scale):
 
 class EdgeStereo(nn.Module):
     """EdgeStereo with a residual pyramid ``pyramid`` ("RP_2", "RP_4" = the paper's final
-    model, "RP_8"), correlation displacements ``0..max_disp`` at 1/2, the edge branch and
-    edge feature embedding (``use_edge=False``: the paper's baseline, hybrid of 225
-    channels), channels scaled by ``width`` (never below 1), ``blocks`` bottlenecks per
-    ResNet stage (res2..res5; the edge branch's conv2..conv4 use the first three), and
-    correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
+    model, "RP_8"; "no_RP" and "cascade", Table 3's models without one), correlation
+    displacements ``0..max_disp`` at 1/2, the edge branch (``use_edge``) and the edge feature
+    embedding (``embed_edge``, default ``use_edge``; ``use_edge=False`` is the paper's baseline,
+    ``use_edge=True, embed_edge=False`` Table 2's baseline with the edge-aware smoothness loss
+    only; without the embedding the hybrid feature has 225 channels), channels scaled by
+    ``width`` (never below 1), ``blocks`` bottlenecks per ResNet stage (res2..res5; the edge
+    branch's conv2..conv4 use the first three), the ``stem`` ("deep", Table 1's, or "resnet",
+    torchvision's, see :class:`Stem`), ``input_norm`` ("none": images in [0, 1] go in as they
+    are; "imagenet": ``(x - mean) / std`` with ImageNet's statistics, what ImageNet weights
+    expect) and correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
 
     ``forward(left, right)``: ``Tensor[B, 3, H, W]`` x 2 (any H, W) -> dict:
 
     - ``disparities``: list coarse -> fine of ``Tensor[B, 1, ceil(H/s), ceil(W/s)]``, each in
-      pixels of its own scale 1/s; ``scales``: the list of s (e.g. ``[4, 2, 1]`` for RP_4);
+      pixels of its own scale 1/s; ``scales``: the list of s (e.g. ``[4, 2, 1]`` for RP_4,
+      ``[1]`` for no_RP, ``[1, 1]`` for cascade: before and after the cascaded network);
+      ``names``: one name per output (``s4``, ``s2``, ``s1``; ``s1``, ``cascade``);
     - ``disparity``: the full-resolution one (``disparities[-1]``, ``Tensor[B, 1, H, W]``);
     - ``edge``: sigmoid edge map ``Tensor[B, 1, ceil(H/2), ceil(W/2)]``, ``edge_logits`` its
       logits, ``edge_side_logits`` the four side outputs' logits (same shape), for RCF deep
@@ -140,23 +203,38 @@ class EdgeStereo(nn.Module):
     """
 
     def __init__(self, pyramid: str = "RP_4", max_disp: int = 96, use_edge: bool = True,
-                 width: float = 1.0, blocks=(3, 4, 6, 3), ops: str = "native"):
+                 width: float = 1.0, blocks=(3, 4, 6, 3), embed_edge: bool | None = None,
+                 stem: str = "deep", input_norm: str = "none", ops: str = "native"):
         super().__init__()
-        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks)
-        self.config = dict(pyramid=pyramid, max_disp=max_disp, use_edge=use_edge,
-                           width=width, blocks=blocks)
+        embed_edge = use_edge if embed_edge is None else embed_edge
+        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm)
+        self.config = dict(pyramid=pyramid, max_disp=max_disp, use_edge=use_edge, width=width,
+                           blocks=blocks, embed_edge=embed_edge, stem=stem, input_norm=input_norm)
         self._ops = registry.check_backend(ops)
         coarsest = PYRAMIDS[pyramid]
         self.scales = [coarsest >> i for i in range(coarsest.bit_length())]  # e.g. [4, 2, 1]
+        self.output_names = [f"s{s}" for s in self.scales]
+        if pyramid == "cascade":
+            self.scales, self.output_names = [1, 1], ["s1", "cascade"]
+        mean, std = (IMAGENET_MEAN, IMAGENET_STD) if input_norm == "imagenet" else ((0.0,) * 3, (1.0,) * 3)
+        self.register_buffer("input_mean", torch.tensor(mean).view(1, 3, 1, 1), persistent=False)
+        self.register_buffer("input_std", torch.tensor(std).view(1, 3, 1, 1), persistent=False)
 
-        self.stem = Stem(width)
-        self.edge = EdgeBranch(width, blocks[:3]) if use_edge else None
-        self.matching = MatchingModule(ops, max_disp, use_edge, width)
+        self.stem = Stem(width, stem)
+        c = self.stem.out_channels
+        self.edge = EdgeBranch(width, blocks[:3], c, self.stem.tap) if use_edge else None
+        self.matching = MatchingModule(ops, max_disp, embed_edge, width, in_channels=c)
         self.encoder = Encoder(self.matching.out_channels, width, blocks)
         self.decoder = Decoder(coarsest, width)
-        for s in self.scales[1:]:
-            self.add_module(f"rp{s}", ResidualStep(s, ops, width))
+        for s in self.residual_scales:
+            self.add_module(f"rp{s}", ResidualStep(s, ops, width, in_channels=c))
+        self.cascade = CascadeRefinement(ops, width, in_channels=c) if pyramid == "cascade" else None
         self._init_weights()
+
+    @property
+    def residual_scales(self) -> list[int]:
+        """The scales with a residual-pyramid step ``rp{s}`` (none for no_RP and cascade)."""
+        return [] if self.config["pyramid"] in ("no_RP", "cascade") else self.scales[1:]
 
     @classmethod
     def tiny(cls, **overrides) -> "EdgeStereo":
@@ -198,7 +276,8 @@ class EdgeStereo(nn.Module):
 
     def disparity_modules(self) -> list[nn.Module]:
         return [self.matching, self.encoder, self.decoder] + [
-            getattr(self, f"rp{s}") for s in self.scales[1:]]
+            getattr(self, f"rp{s}") for s in self.residual_scales] + (
+            [] if self.cascade is None else [self.cascade])
 
     def stem_parameters(self) -> list[nn.Parameter]:
         return [p for m in self.stem_modules() for p in m.parameters()]
@@ -210,10 +289,16 @@ class EdgeStereo(nn.Module):
         return [p for m in self.disparity_modules() for p in m.parameters()]
 
     # -- forward ---------------------------------------------------------------------
-    def _edge_outputs(self, conv1_3a, h, w):
+    def _prepare(self, x):
+        """Normalised (``input_norm``) and padded to a multiple of 8."""
+        if self.config["input_norm"] != "none":
+            x = (x - self.input_mean.to(x.dtype)) / self.input_std.to(x.dtype)
+        return _pad(x)
+
+    def _edge_outputs(self, stem_left, h, w):
         if self.edge is None:
             return {"edge": None, "edge_logits": None, "edge_side_logits": None}, None
-        e = self.edge(conv1_3a)
+        e = self.edge(stem_left)
         return {
             "edge": _crop(e["edge"], h, w, 2),
             "edge_logits": _crop(e["logits"], h, w, 2),
@@ -227,28 +312,32 @@ class EdgeStereo(nn.Module):
         if self.edge is None:
             raise RuntimeError("forward_edge: this model was built with use_edge=False")
         h, w = left.shape[-2:]
-        out, _ = self._edge_outputs(self.stem(_pad(left)), h, w)
+        out, _ = self._edge_outputs(self.stem(self._prepare(left)), h, w)
         return out
 
     def forward(self, left: torch.Tensor, right: torch.Tensor) -> dict:
         _check_images(left, right)
         h, w = left.shape[-2:]
-        conv1_3 = self.stem(torch.cat([_pad(left), _pad(right)]))  # [2B, 128w, Hp/2, Wp/2]
-        out, conv_edge = self._edge_outputs(conv1_3[: left.shape[0]], h, w)
-        disp = self.decoder(self.encoder(self.matching(conv1_3, conv_edge)))
+        feats = self.stem(torch.cat([self._prepare(left), self._prepare(right)]))  # [2B, C, Hp/2, Wp/2]
+        out, conv_edge = self._edge_outputs(feats[: left.shape[0]], h, w)
+        disp = self.decoder(self.encoder(self.matching(feats, conv_edge)))
         disparities = [disp]
-        for s in self.scales[1:]:
-            disp = getattr(self, f"rp{s}")(conv1_3, disp)
+        for s in self.residual_scales:
+            disp = getattr(self, f"rp{s}")(feats, disp)
             disparities.append(disp)
+        if self.cascade is not None:
+            disparities.append(self.cascade(feats, disp))
         disparities = [_crop(d, h, w, s) for d, s in zip(disparities, self.scales)]
-        out.update(disparities=disparities, scales=list(self.scales),
+        out.update(disparities=disparities, scales=list(self.scales), names=list(self.output_names),
                    disparity=disparities[-1])
         return out
 
     def extra_repr(self):
         c = self.config
+        extra = "".join(f", {k}={c[k]!r}" for k, default in (("embed_edge", c["use_edge"]), ("stem", "deep"),
+                                                              ("input_norm", "none")) if c[k] != default)
         return (f"pyramid={c['pyramid']!r}, max_disp={c['max_disp']}, use_edge={c['use_edge']}, "
-                f"width={c['width']}, blocks={c['blocks']}, ops={self.ops!r}")
+                f"width={c['width']}, blocks={c['blocks']}{extra}, ops={self.ops!r}")
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -8,6 +8,12 @@ Decoder: as many ``disp_deconv*`` as it takes to reach the pyramid's coarsest sc
 (RP_2: ``disp_deconv1`` 512/256 to 1/4 and ``disp_deconv2`` 256/128 to 1/2; RP_4: only
 ``disp_deconv1``; RP_8: none), then ``disp_conv6`` 3x3 to 32 channels and
 ``disp_{s}`` 3x3 32/1 (no BN/ReLU), the initial disparity at 1/s, in pixels of 1/s.
+
+Without a residual pyramid (Table 3's no_RP, and the first network of cascade) the decoder
+"consists of 3 deconvolutional blocks and 1 convolutional layer to produce a full-size
+disparity map": ``disp_deconv1`` 512/256, ``disp_deconv2`` 256/128, ``disp_deconv3`` 128/32
+and ``disp_1`` 3x3 32/1 (no BN/ReLU). The paper gives no channels for ``disp_deconv3``; 32 is
+ours, the width every regression layer of Table 1 reads.
 """
 from __future__ import annotations
 
@@ -40,21 +46,23 @@ class Encoder(nn.Module):
 
 class Decoder(nn.Module):
     """``disp_conv5_4`` ``Tensor[B, 512 w, H, W]`` (1/8) -> initial disparity
-    ``Tensor[B, 1, 8 H / s, 8 W / s]`` at 1/s, ``s = coarsest`` (2, 4 or 8)."""
+    ``Tensor[B, 1, 8 H / s, 8 W / s]`` at 1/s, ``s = coarsest`` (1, 2, 4 or 8; 1 is no_RP's)."""
 
     def __init__(self, coarsest: int, width: float = 1.0):
         super().__init__()
         s = lambda c: scaled(c, width)  # noqa: E731
-        chans = [512, 256, 128]  # channels at 1/8, 1/4, 1/2 (Table 1)
-        n_deconv = {8: 0, 4: 1, 2: 2}[coarsest]
+        chans = [512, 256, 128, 32]  # channels at 1/8, 1/4, 1/2 (Table 1), 1 (no_RP, ours)
+        n_deconv = {8: 0, 4: 1, 2: 2, 1: 3}[coarsest]
         self.names = []
         for i in range(n_deconv):
             name = f"disp_deconv{i + 1}"
             self.add_module(name, DeconvBlock(s(chans[i]), s(chans[i + 1])))
             self.names.append(name)
-        self.disp_conv6 = ConvBlock(s(chans[n_deconv]), s(32))
+        if coarsest > 1:
+            self.disp_conv6 = ConvBlock(s(chans[n_deconv]), s(32))
+            self.names.append("disp_conv6")
         self.add_module(f"disp_{coarsest}", ConvBlock(s(32), 1, plain=True))
-        self.names += ["disp_conv6", f"disp_{coarsest}"]
+        self.names.append(f"disp_{coarsest}")
 
     def forward(self, x):
         for name in self.names:

@@ -6,7 +6,7 @@ compares the two views in one feature space, so they must go through the same ma
 (97 channels for max_disp = 96); ``pool_corr`` 3x3 stride 2 on concat(conv_trans_a,
 corr_1d) (225 channels, 1/4); ``conv_edge_trans`` 3x3 stride 2 128/64 on conv_edge (1/4);
 ``hybrid_feature`` = concat(pool_corr, conv_edge_trans) (289 channels; 225 without the
-edge branch).
+edge feature embedding, ``embed_edge=False``).
 
 ``pool_corr`` is an average pool (the paper does not say which): averaging a cost volume
 over a 3x3 window is box-filter cost aggregation, which keeps the mean matching score
@@ -27,14 +27,15 @@ from .layers import Concat, ConvBlock, scaled
 
 class MatchingModule(nn.Module):
     """``conv1_3`` of both streams ``Tensor[2B, 128 w, H, W]`` (left images first) and, with
-    the edge branch, ``conv_edge`` ``Tensor[B, 128 w, H, W]`` -> ``hybrid_feature``
-    ``Tensor[B, out_channels, H / 2, W / 2]`` (H, W even)."""
+    the edge feature embedding (``use_edge``), ``conv_edge`` ``Tensor[B, 128 w, H, W]`` ->
+    ``hybrid_feature`` ``Tensor[B, out_channels, H / 2, W / 2]`` (H, W even). ``in_channels``:
+    the stem's channels (default ``128 w``, Table 1's)."""
 
     def __init__(self, ops: str, max_disp: int = 96, use_edge: bool = True,
-                 width: float = 1.0):
+                 width: float = 1.0, in_channels: int | None = None):
         super().__init__()
         s = lambda c: scaled(c, width)  # noqa: E731
-        self.conv_trans = ConvBlock(s(128), s(128))
+        self.conv_trans = ConvBlock(s(128) if in_channels is None else in_channels, s(128))
         self.corr_1d = Correlation1d(max_disp, ops=ops)
         self.pool_corr = nn.AvgPool2d(3, stride=2, padding=1, count_include_pad=False)
         self.use_edge = use_edge

@@ -45,14 +45,15 @@ def feature_block(scale: int, cin: int, cout: int) -> nn.Module:
 
 
 class ResidualStep(nn.Module):
-    """conv1_3 of both streams ``Tensor[2B, 128 w, H, W]`` (1/2, left first) and the coarser
+    """conv1_3 of both streams ``Tensor[2B, C, H, W]`` (1/2, left first; ``C = in_channels``,
+    default Table 1's ``128 w``) and the coarser
     disparity ``Tensor[B, 1, H_c, W_c]`` at 1/(2s) -> ``disp_{s}`` ``Tensor[B, 1, 2 H_c, 2 W_c]``."""
 
-    def __init__(self, scale: int, ops: str, width: float = 1.0):
+    def __init__(self, scale: int, ops: str, width: float = 1.0, in_channels: int | None = None):
         super().__init__()
         s = lambda c: scaled(c, width)  # noqa: E731
         self.scale = scale
-        self.disp_ref = feature_block(scale, s(128), s(32))
+        self.disp_ref = feature_block(scale, s(128) if in_channels is None else in_channels, s(32))
         self.add_module(f"up_disp_{2 * scale}", Upsample(2, disparity=True))
         self.w_disp_ref_a = DisparityWarp(ops=ops)
         self.corr_1d_res = Correlation1d(RESIDUAL_RANGE, -RESIDUAL_RANGE, ops=ops)

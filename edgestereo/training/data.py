@@ -14,23 +14,14 @@ def _dataset_classes():
     from .. import data
 
     return {"synthetic": data.SyntheticStereo, "flyingthings3d": data.FlyingThings3D,
-            "kitti": data.KITTIStereo, "middlebury": data.Middlebury, "edge": data.EdgeDataset}
+            "kitti": data.KITTIStereo, "middlebury": data.Middlebury, "edge": data.EdgeDataset,
+            "multicue": data.MulticueEdges, "pascal_context": data.PascalContextEdges}
 
 
-def build_dataset(spec: dict, key: str) -> Dataset:
-    """The dataset of config section ``key`` (``data.stereo``, ``data.edge``, ``data.val``).
+EDGE_NAMES = ("edge", "synthetic", "multicue", "pascal_context", "mix")
 
-    ``name: synthetic`` in ``data.edge`` is the edge view of those synthetic scenes.
-    """
-    classes = _dataset_classes()
-    kwargs = dict(spec)
-    name = kwargs.pop("name")
-    if name not in classes:
-        raise ConfigError(f"{key}.name: expected one of {sorted(classes)}, got {name!r}")
-    if key == "data.edge" and name not in ("edge", "synthetic"):
-        raise ConfigError(f"{key}.name: stage 1 needs an edge dataset ('edge' or 'synthetic'), got {name!r}")
-    if key != "data.edge" and name == "edge":
-        raise ConfigError(f"{key}.name: 'edge' has no stereo pairs; use a stereo dataset")
+
+def _construct(classes, name: str, kwargs: dict, key: str):
     if "root" in kwargs and kwargs["root"] is None:
         raise ConfigError(f"{key}.root: not set; give the {name} directory (--set {key}.root=DIR), "
                           f"or train on synthetic scenes with --config tiny_synthetic")
@@ -38,10 +29,52 @@ def build_dataset(spec: dict, key: str) -> Dataset:
         if isinstance(v, list):
             kwargs[k] = tuple(v)
     try:
-        ds = classes[name](**kwargs)
+        return classes[name](**kwargs)
     except (TypeError, ValueError, FileNotFoundError) as e:
         raise ConfigError(f"{key} ({name}): {e}") from None
-    return ds.edge_view() if key == "data.edge" and name == "synthetic" else ds
+
+
+def _edge_dataset(spec: dict, key: str) -> Dataset:
+    """An edge dataset of ``data.edge``: ``rotations`` and ``flip`` (the paper's offline
+    augmentation, :class:`~edgestereo.data.EdgeVariants`) apply to any of them; ``mix``
+    concatenates its ``parts`` (name -> spec)."""
+    from ..data import EdgeMix, EdgeVariants
+
+    kwargs = dict(spec)
+    name = kwargs.pop("name")
+    if name not in EDGE_NAMES:
+        raise ConfigError(f"{key}.name: stage 1 needs an edge dataset (one of {EDGE_NAMES}), got {name!r}")
+    rotations, flip = kwargs.pop("rotations", [0]), kwargs.pop("flip", False)
+    if name == "mix":
+        parts = kwargs.pop("parts", None)
+        if kwargs or not isinstance(parts, dict) or not parts:
+            raise ConfigError(f"{key}: 'mix' takes 'parts' (dataset name -> its settings) only, got {spec!r}")
+        ds = EdgeMix({part: _edge_dataset({"name": part, **(sub or {})}, f"{key}.parts.{part}")
+                      for part, sub in parts.items()})
+    else:
+        ds = _construct(_dataset_classes(), name, kwargs, key)
+        ds = ds.edge_view() if name == "synthetic" else ds
+    try:
+        return ds if list(rotations) == [0] and not flip else EdgeVariants(ds, rotations, flip)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{key}: {e}") from None
+
+
+def build_dataset(spec: dict, key: str) -> Dataset:
+    """The dataset of config section ``key`` (``data.stereo``, ``data.edge``, ``data.val``).
+
+    ``name: synthetic`` in ``data.edge`` is the edge view of those synthetic scenes.
+    """
+    if key == "data.edge":
+        return _edge_dataset(spec, key)
+    classes = _dataset_classes()
+    kwargs = dict(spec)
+    name = kwargs.pop("name")
+    if name not in classes:
+        raise ConfigError(f"{key}.name: expected one of {sorted(classes)}, got {name!r}")
+    if name in EDGE_NAMES and name != "synthetic":
+        raise ConfigError(f"{key}.name: {name!r} has no stereo pairs; use a stereo dataset")
+    return _construct(classes, name, kwargs, key)
 
 
 class StageBatches(Sampler):
@@ -114,16 +147,21 @@ def _worker_init(_worker_id):
 
 
 def _augment(cfg: dict, stage: int, sample_size):
+    """The stage's augmentation: ``data``'s settings, with the stage's crop (``null`` = ``data.crop``)
+    and without the random scaling / photometric changes where the stage turns them off (the
+    paper's stage 1 only crops, and pads images smaller than its 513 x 513 crop)."""
     from ..data import StereoAugment
 
-    d = cfg["data"]
-    crop = cfg[f"stage{stage}"]["crop"] or d["crop"]
-    if crop is not None and d["scale_range"] is None and (crop[0] > sample_size[0] or crop[1] > sample_size[1]):
+    d, s = cfg["data"], cfg[f"stage{stage}"]
+    crop = s["crop"] or d["crop"]
+    scale_range = d["scale_range"] if s["random_scale"] else None
+    pad = s.get("pad", False)
+    if crop is not None and scale_range is None and not pad and (crop[0] > sample_size[0] or crop[1] > sample_size[1]):
         raise ConfigError(f"data.crop: {list(crop)} is larger than the training samples {list(sample_size)} "
-                          f"and data.scale_range is null (nothing can enlarge them)")
-    return StereoAugment(crop_size=None if crop is None else tuple(crop), scale_range=d["scale_range"],
-                         color_shift=d["color_shift"] / 255.0, contrast_range=d["contrast_range"])
-
+                          f"and stage {stage} neither rescales nor pads them")
+    return StereoAugment(crop_size=None if crop is None else tuple(crop), scale_range=scale_range,
+                         color_shift=d["color_shift"] / 255.0 if s["photometric"] else 0.0,
+                         contrast_range=d["contrast_range"] if s["photometric"] else None, pad=pad)
 
 
 def stage_loader(dataset, sampler: StageBatches, cfg: dict, stage: int, keys, size) -> DataLoader:

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 
 
-def columns(scales) -> list[str]:
+def columns(names) -> list[str]:
+    """The CSV columns for a model whose outputs are ``names`` (``model.output_names``)."""
     return (["kind", "stage", "iteration", "step", "lr", "loss", "edge_loss", "edge_fuse", "disparity_loss"]
-            + [f"l1_s{s}" for s in scales] + [f"smooth_s{s}" for s in scales]
+            + [f"l1_{n}" for n in names] + [f"smooth_{n}" for n in names]
             + ["grad_norm", "pairs_per_s", "wall_s", "val_epe", "val_d3", "const_epe", "edge_ods"])
 
 
@@ -57,9 +58,9 @@ def plot_curves(csv_path, png_path) -> Path:
             continue
         x = [num(r, "step") for r in rs]
         axes[0, 0].plot(x, [num(r, "loss") for r in rs], color=colors[stage], label=f"stage {stage}")
-        fine = [k for k in rs[0] if k.startswith("l1_s")]
-        if fine:
-            key = sorted(fine, key=lambda k: int(k[4:]))[0]
+        fine = [k for k in rs[0] if k.startswith("l1_s") and k[4:].isdigit()]
+        if fine:  # the final output: the finest scale, or the cascaded network's
+            key = "l1_cascade" if "l1_cascade" in rs[0] else sorted(fine, key=lambda k: int(k[4:]))[0]
             axes[0, 1].plot(x, [num(r, key) for r in rs], color=colors[stage], label=f"{key} (stage {stage})")
         axes[0, 1].plot(x, [num(r, "edge_loss") for r in rs], color=colors[stage], linestyle=":",
                         label=f"edge loss (stage {stage})")

@@ -14,7 +14,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from .. import distributed as D
-from ..checkpoint import CheckpointError, is_checkpoint, load_checkpoint, save_checkpoint
+from ..checkpoint import CheckpointError, check_config, is_checkpoint, load_checkpoint, save_checkpoint
 from ..config import ConfigError, diff_configs, dump_config, model_config
 from ..model import EdgeStereo
 from .data import StageBatches, build_dataset, stage_loader
@@ -82,13 +82,23 @@ class Run:
         self.cfg, self.out, self.ops, self.progress = cfg, out, ops, progress
         self.max_seconds, self.stop_after, self.dist = max_seconds, stop_after, dist
         self.ckpt = out / CHECKPOINT_NAME
-        self.model_cfg = model_config(cfg)
+        self.init_from = cfg["train"]["init_from"]
+        self.model_cfg = model_config(cfg, self._init_state()["config"] if self.init_from else None)
         self.results: dict = {}
         self.elapsed: dict = {}
         self.done_iterations: dict = {}
         self.constant = None
         self._datasets: dict = {}
         self._samplers: dict = {}
+
+    def _init_state(self) -> dict:
+        """The ``train.init_from`` checkpoint (read once)."""
+        if not hasattr(self, "_init"):
+            try:
+                self._init = load_checkpoint(self.init_from)
+            except CheckpointError as e:
+                raise CheckpointError(f"--init-from: {e}") from None
+        return self._init
 
     def log(self, msg: str) -> None:
         if self.dist.is_main:
@@ -136,7 +146,8 @@ class Run:
         data = self.dataset("data.edge" if stage == 1 else "data.stereo")
         first = data[0]
         keys = ["image", "edge"] if stage == 1 else ["left", "right", "disparity", "valid"]
-        edge_loss_on = stage == 3 and "edge" in first and cfg["stage3"]["edge_loss_weight"] > 0
+        edge_loss_on = (stage == 3 and self.model.edge is not None and "edge" in first
+                        and cfg["stage3"]["edge_loss_weight"] > 0)
         if edge_loss_on:
             keys.append("edge")
         size = tuple(first[keys[0]].shape[-2:])
@@ -147,7 +158,7 @@ class Run:
             raise ConfigError(f"train.micro_batches: {cfg['train']['micro_batches']} does not divide the "
                               f"per-process batch {s['batch_size'] // dist.world_size} of stage {stage}")
         loader = stage_loader(data, sampler, cfg, stage, keys, size)
-        params = set_stage_mode(self.model, stage, s.get("freeze_stem", True))
+        params = set_stage_mode(self.model, stage, self.freeze[stage])
         stepper = Stepper(self.model, stage, cfg, self.ops, dist, params, edge_loss_on)
         if resume_state is not None:
             stepper.optimizer.load_state_dict(resume_state["optimizer"])
@@ -158,17 +169,50 @@ class Run:
 
     def describe(self, st: Stage) -> str:
         """The stage's first log line: what it trains, how long, on what."""
-        s, stem = st.s, st.s.get("freeze_stem", True)
-        what = {1: "edge branch + stem (edge loss)",
-                2: "disparity branch (stem, edge branch frozen)" if stem else "disparity branch + stem (edge branch frozen)",
-                3: ("edge + disparity branches (stem frozen)" if stem else "stem + edge + disparity branches")
+        s, frozen = st.s, self.freeze[st.number]
+        no_edge = self.model.edge is None
+        what = {1: "edge branch (edge loss)",
+                2: "disparity branch" + ("" if no_edge else " (edge branch frozen)"),
+                3: ("disparity branch (no edge branch)" if no_edge else "edge + disparity branches")
                 + (", + edge loss" if st.edge_loss_on else "")}[st.number]
+        what += f"; stem {'frozen' if frozen else 'trained'} ({self.stem_source(st.number)})"
         if s["optimizer"] != "sgd":
             what += f", {s['optimizer']}"
         crop = s["crop"] or self.cfg["data"]["crop"]
+        schedule = (f"poly {s['power']:g}" if s["schedule"] == "poly"
+                    else f"step x{s['gamma']:g} every {s['step_size']}")
+        micro = self.cfg["train"]["micro_batches"]
         return (f"stage {st.number}: {what}; {st.iterations} iterations, batch {s['batch_size']}"
-                f"{f' over {self.dist.world_size} processes' if self.dist.enabled else ''}, crop {crop}, "
-                f"lr {s['lr']:g}" + (f", capped at {st.cap:g} s" if st.cap else ""))
+                f"{f' over {self.dist.world_size} processes' if self.dist.enabled else ''}"
+                f"{f' in {micro} micro-batches' if micro > 1 else ''}, "
+                f"crop {crop}, lr {s['lr']:g} ({schedule})" + (f", capped at {st.cap:g} s" if st.cap else ""))
+
+    # -- the shared stem: where its weights come from, when it is frozen -----------------
+    def stem_source(self, stage: int, freeze: dict | None = None) -> str:
+        """Where the stem's weights come from when ``stage`` starts (``freeze``: the stages before
+        it, default the plan)."""
+        freeze = self.freeze if freeze is None else freeze
+        if self.init_from:
+            return f"weights of {self.init_from}"
+        if self.cfg["model"]["pretrained_stem"]:
+            return f"ImageNet ResNet-50 {self.cfg['model']['pretrained_stem']}"
+        earlier = [k for k in STAGES if k < stage and self.skip_reason(k) is None and not freeze[k]]
+        return f"trained in stage {earlier[-1]}" if earlier else "random initialisation"
+
+    def plan_freezing(self) -> dict:
+        """``{stage: stem frozen}``. ``freeze_stem: auto`` freezes the stem once it holds trained
+        weights (ImageNet, --init-from, or an earlier stage of this run) and trains it while it
+        is random; ``true`` on a random stem is an error (it would stay random for good)."""
+        plan = {}
+        for k in STAGES:
+            trained = self.stem_source(k, plan) != "random initialisation"
+            setting = self.cfg[f"stage{k}"]["freeze_stem"]
+            if setting is True and not trained and self.skip_reason(k) is None:
+                raise ConfigError(f"stage{k}.freeze_stem: true, but the stem is randomly initialised at stage {k} "
+                                  f"(no model.pretrained_stem, no --init-from, no earlier stage training it); "
+                                  f"it would stay random. Give ImageNet weights or use freeze_stem: auto")
+            plan[k] = trained if setting == "auto" else setting
+        return plan
 
     def progress_bar(self, st: Stage):
         if not (self.progress and self.dist.is_main):
@@ -337,16 +381,14 @@ class Run:
         np.random.seed(seed)
         random.seed(seed)
         self.model = EdgeStereo(**self.model_cfg, ops=self.ops)
-        scales = list(self.model.scales)
-        if len(cfg["loss"]["weights_r"]) != len(scales):
-            raise ConfigError(f"loss.weights_r: expected {len(scales)} weights for {self.model_cfg['pyramid']} "
-                              f"(scales {scales}), got {len(cfg['loss']['weights_r'])}")
-        if cfg["train"]["zero_init_residual"] and state is None:
-            zero_init_residual(self.model)
-        if cfg["train"]["constant_init_coarse"] and state is None:
-            self.constant = mean_disparity(self.dataset("data.stereo"), cfg["data"]["constant_pairs"])
-            constant_init_coarse(self.model, self.constant)
+        names = list(self.model.output_names)
+        for key in ("weights_r", "weights_sm"):
+            if len(cfg["loss"][key]) != len(names):
+                raise ConfigError(f"loss.{key}: expected {len(names)} weights for {self.model_cfg['pyramid']} "
+                                  f"(outputs {names}, coarse to fine), got {len(cfg['loss'][key])}")
+        self.freeze = self.plan_freezing()
         if state is None:
+            self.initialise()
             return (0, 0, True)
         self.model.load_state_dict(state["model"])
         self.results = {int(k): v for k, v in state["results"].items()}
@@ -355,6 +397,37 @@ class Run:
         self.constant = state["constant"]
         set_rng_state(state["rng"])
         return (state["stage"], state["iteration"], state["stage_done"])
+
+    def initialise(self) -> None:
+        """A new run's weights: the --init-from checkpoint's, else the ImageNet stem (when
+        given) and the optional initialisations of the heads."""
+        cfg = self.cfg
+        if self.init_from:
+            try:
+                check_config(self.init_from, self._init_state()["config"], self.model_cfg)
+            except CheckpointError as e:
+                raise CheckpointError(f"--init-from: {e}; leave those model keys null (they then follow the "
+                                      f"checkpoint) or start from a checkpoint of this model") from None
+            self.model.load_state_dict(self._init_state()["model"])
+            self.log(f"weights from {self.init_from} (train.init_from; optimizer, schedule and stages are this config's)")
+            skipped = [k for k in ("zero_init_residual", "constant_init_coarse") if cfg["train"][k]]
+            if skipped:
+                self.log(f"train.{' and train.'.join(skipped)}: not applied (they would overwrite the loaded weights)")
+            return
+        if cfg["model"]["pretrained_stem"]:
+            from ..model.imagenet import PretrainedError, load_resnet50
+
+            try:
+                report = load_resnet50(self.model, cfg["model"]["pretrained_stem"])
+            except PretrainedError as e:
+                raise ConfigError(f"model.pretrained_stem: {e}") from None
+            self.log(f"model.pretrained_stem: {len(report['loaded'])} tensors of a {report['layout']}-layout "
+                     f"ResNet-50 into the stem and the edge backbone; {len(report['unused'])} unused (layer4, fc, ...)")
+        if cfg["train"]["zero_init_residual"]:
+            zero_init_residual(self.model)
+        if cfg["train"]["constant_init_coarse"]:
+            self.constant = mean_disparity(self.dataset("data.stereo"), cfg["data"]["constant_pairs"])
+            constant_init_coarse(self.model, self.constant)
 
     def open_log(self, position: tuple, resumed: bool) -> None:
         """The output folder, its config.yaml and the CSV log (on resume, without the rows
@@ -369,7 +442,7 @@ class Run:
                     return st < pos[0] or (st == pos[0] and pos[2])
                 return (st, i) <= pos[:2]
 
-            self.csv = CsvLog(self.out / LOG_NAME, columns(list(self.model.scales)), keep if resumed else None)
+            self.csv = CsvLog(self.out / LOG_NAME, columns(list(self.model.output_names)), keep if resumed else None)
         D.barrier(self.dist)
         if resumed:
             where = "done" if position[2] else f"iteration {position[1]}"

@@ -11,15 +11,16 @@ from .. import distributed as D
 from ..config import ConfigError
 from ..losses import DisparityLoss, EdgeLoss
 from ..model import EdgeStereo
-from ..schedule import PolySchedule
+from ..schedule import make_schedule
 
 
 def stage_parts(model: EdgeStereo, stage: int, freeze_stem: bool = True) -> tuple[list[nn.Module], list[nn.Module]]:
-    """(trained modules, frozen modules) of ``stage``. ``freeze_stem=False`` (stages 2 and 3, not
-    the paper's schedule) trains the shared stem with them."""
+    """(trained modules, frozen modules) of ``stage``: 1 the edge branch, 2 the disparity branch,
+    3 both; the shared stem with them unless ``freeze_stem`` (the paper freezes its ImageNet
+    stem in all three stages; see :meth:`edgestereo.training.run.Run.stem_frozen`)."""
     stem, edge, disp = model.stem_modules(), model.edge_modules(), model.disparity_modules()
     if stage == 1:
-        return stem + edge, disp
+        return (edge, stem + disp) if freeze_stem else (stem + edge, disp)
     if stage == 2:
         return (disp, stem + edge) if freeze_stem else (stem + disp, edge)
     return (edge + disp, stem) if freeze_stem else (stem + edge + disp, [])
@@ -50,8 +51,10 @@ def zero_init_residual(model: EdgeStereo) -> None:
     step learns; what it avoids is a random residual that adds noise to every finer scale, which
     with small heads (the tiny preset's 4-channel ones) SGD tends to "fix" by switching the
     head's ReLUs off for good."""
-    for s in model.scales[1:]:
-        conv = getattr(getattr(model, f"rp{s}"), f"disp_res_{s}")[0]
+    convs = [getattr(getattr(model, f"rp{s}"), f"disp_res_{s}")[0] for s in model.residual_scales]
+    if model.cascade is not None:
+        convs.append(model.cascade.casc_res[0])  # cascade: the cascaded network starts as the identity
+    for conv in convs:
         nn.init.zeros_(conv.weight)
         nn.init.zeros_(conv.bias)
 
@@ -105,7 +108,7 @@ class Stepper:
         self.model, self.stage, self.dist = model, stage, dist
         s = cfg[f"stage{stage}"]
         self.optimizer = make_optimizer(params, s)
-        self.schedule = PolySchedule(self.optimizer, s["lr"], s["iterations"], s["power"])
+        self.schedule = make_schedule(self.optimizer, s)
         module = EdgeForward(model) if stage == 1 else model
         if dist.enabled:
             from torch.nn.parallel import DistributedDataParallel as DDP
@@ -122,7 +125,10 @@ class Stepper:
         self.edge_loss = EdgeLoss(L["edge_eta"], L["edge_lambda"], L["edge_side_weight"], L["edge_fuse_weight"])
         self.disp_loss = None
         if stage > 1:
-            self.disp_loss = DisparityLoss(L["weights_r"], L["weights_sm"], L["beta"], L["smoothness"], ops=ops)
+            self.disp_loss = DisparityLoss(L["weights_r"], L["weights_sm"], L["beta"], L["smoothness"], ops=ops,
+                                           charbonnier_alpha=L["charbonnier_alpha"],
+                                           charbonnier_eps=L["charbonnier_eps"],
+                                           second_order_beta=L["second_order_beta"])
         self.edge_weight = cfg["stage3"]["edge_loss_weight"] if stage == 3 and edge_loss_on else 0.0
         self.params, self.clip = params, s["clip_grad_norm"]
 

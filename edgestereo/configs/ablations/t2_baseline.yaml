@@ -1,0 +1,15 @@
+# An ablation of the paper (see docs/ablations.md), over the paper's defaults (paper.yaml);
+# only what the row changes is here.  [paper] the paper's value   [ours] our choice, with the reason
+#
+# Table 2, "Baseline model (without edge cues)": the disparity sub-network alone [paper], no
+# edge branch (stage 1 skipped), no smoothness term.
+# Table 2's models are RP_2: its full-model row (FlyingThings3D 3.940 / 0.751, KITTI 2012
+# 2.385 / 0.555) is Table 3's RP_2 row, and Table 1 defines EdgeStereo_RP_2.
+
+model:
+  pyramid: RP_2                   # [paper, inferred from the numbers above]
+  use_edge: false                 # [paper] the baseline "without the incorporation of edge cues"
+loss:
+  weights_r: [0.8, 1.0]           # [ours] RP_2 (scales 1/2, 1): the paper gives weights for RP_4 only;
+  weights_sm: [0.08, 0.1]         #   these are its weights of the same scales
+  smoothness: none                # [paper] no edge cues, so no edge-aware smoothness

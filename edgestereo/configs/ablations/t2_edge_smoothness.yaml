@@ -1,0 +1,14 @@
+# An ablation of the paper (see docs/ablations.md), over the paper's defaults (paper.yaml);
+# only what the row changes is here.  [paper] the paper's value   [ours] our choice, with the reason
+#
+# Table 2, "Baseline with edge-aware smoothness loss": the edge branch is trained (stage 1) and its
+# edge map drives the smoothness loss, but its features are not embedded in the hybrid feature.
+# Table 2's models are RP_2: its full-model row (FlyingThings3D 3.940 / 0.751, KITTI 2012
+# 2.385 / 0.555) is Table 3's RP_2 row, and Table 1 defines EdgeStereo_RP_2.
+
+model:
+  pyramid: RP_2                   # [paper, inferred from the numbers above]
+  embed_edge: false               # [paper] no edge feature embedding: hybrid_feature of 225 channels
+loss:
+  weights_r: [0.8, 1.0]           # [ours] RP_2 (scales 1/2, 1): the paper gives weights for RP_4 only;
+  weights_sm: [0.08, 0.1]         #   these are its weights of the same scales

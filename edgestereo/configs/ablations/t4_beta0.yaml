@@ -1,0 +1,9 @@
+# An ablation of the paper (see docs/ablations.md), over the paper's defaults (paper.yaml);
+# only what the row changes is here.  [paper] the paper's value   [ours] our choice, with the reason
+#
+# Table 4, beta = 0: the intensity of the edge-aware smoothness loss (Eq. 2) on the final RP_4 model
+# [paper; Table 4's beta = 2 column equals Table 3's RP_4 row, so its model is RP_4].
+# beta = 0 makes the term a plain L1 smoothness of the disparity gradient.
+
+loss:
+  beta: 0.0                      # [paper]
