@@ -1,5 +1,5 @@
 """pytest-benchmark: the EdgeStereo model on the native and reference op backends, the
-report's workloads (edgestereo.bench): the tiny preset's training step, the full RP_4
+report's workloads (edgestereo.bench): the tiny and small presets' training step, the full RP_4
 forward at 272 x 480."""
 from __future__ import annotations
 
@@ -10,12 +10,13 @@ from edgestereo import bench as section
 from edgestereo.model import EdgeStereo
 
 
+@pytest.mark.parametrize("preset", ["tiny", "small"])
 @pytest.mark.parametrize("impl", ["native", "reference"])
-def test_train_step_tiny(record, impl):
+def test_train_step(record, impl, preset):
     torch.manual_seed(0)
-    model = EdgeStereo.tiny(ops=impl).train()
+    model = getattr(EdgeStereo, preset)(ops=impl).train()
     inputs = section.train_inputs(*section.TRAIN_SIZE)
-    record("model train step tiny %dx%d" % section.TRAIN_SIZE, impl,
+    record(f"model train step {preset} %dx%d" % section.TRAIN_SIZE, impl,
            lambda: section.train_step(model, *inputs), rounds=5, reference_rounds=5)
 
 

@@ -10,7 +10,7 @@ key or a value of the wrong type is an error naming the key.
 Sections (see ``configs/paper.yaml`` for every key with a comment):
 
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
-- ``model``: ``preset`` ("full" or "tiny") and overrides of its keyword arguments
+- ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
   (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``; ``null`` = the preset's);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
@@ -101,7 +101,7 @@ DEFAULTS: dict = {
 
 # Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
-MODEL_PRESETS = ("full", "tiny")
+MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
 MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm")
 # Lists of any length >= 1 (one loss weight per output of the model's pyramid).
@@ -376,11 +376,11 @@ def model_config(config: dict, base: dict | None = None) -> dict:
     is ``imagenet`` with ``model.pretrained_stem`` (what the ImageNet weights expect), else
     the preset's (``none``).
     """
-    from .model import full_config, tiny_config  # the model is imported only when needed
+    from .model import PRESETS, full_config, preset_config  # the model is imported only when needed
 
     m = config["model"]
-    if m["preset"] == "tiny":
-        kwargs = full_config(tiny_config())
+    if m["preset"] in PRESETS:
+        kwargs = full_config(preset_config(m["preset"]))
     else:
         kwargs = full_config({})
     if base is not None:

@@ -187,12 +187,14 @@ def _weights(name: str, weights) -> tuple[float, ...]:
 class DisparityLoss(nn.Module):
     """``C = sum_s lambda_r^s L_r^s + lambda_sm^s L_sm^s`` over the model's pyramid (module docstring).
 
-    ``loss(outputs, gt, valid=None, image=None) -> (total, terms)``: ``outputs`` is the model's
+    ``loss(outputs, gt, valid=None, image=None, names=None) -> (total, terms)``: ``outputs`` is the model's
     dict (``disparities`` coarse to fine, ``scales``, ``edge``); ``gt`` ``Tensor[B, 1, H, W]`` the
     full-resolution ground truth, ``valid`` its bool mask (default: finite pixels); ``image`` the
     left image ``Tensor[B, 3, H, W]``, needed by ``smoothness="second_order"``. ``terms`` maps
-    ``l1_{name}``, ``smooth_{name}`` (``outputs["names"]``, default ``s{s}``) and
-    ``disparity_loss`` to detached scalars, for logging.
+    ``l1_{name}``, ``smooth_{name}`` and ``disparity_loss`` to detached scalars, for logging:
+    ``names`` the model's ``output_names`` (default ``s{s}`` per scale; the cascade model's two
+    full-size outputs need its names, ``["s1", "cascade"]``). The names are not in ``outputs``, so
+    that the model's outputs hold only tensors and ints (``torch.export`` cannot save strings).
 
     ``smoothness``: ``"edge_aware"`` (the paper; needs the edge map, through the ``ops``
     backend), ``"charbonnier"``, ``"second_order"`` or ``"none"``. ``weights_r``/``weights_sm``
@@ -235,16 +237,16 @@ class DisparityLoss(nn.Module):
             f"beta={self.beta}, ops={self.edge_smoothness.ops!r}"
         )
 
-    def _pyramid(self, outputs) -> tuple[list, list, list]:
+    def _pyramid(self, outputs, names) -> tuple[list, list, list]:
         try:
             disps, scales = list(outputs["disparities"]), list(outputs["scales"])
         except (KeyError, TypeError):
             raise ValueError("outputs: expected the model's dict with 'disparities' and 'scales'") from None
         if len(disps) != len(scales):
             raise ValueError(f"outputs: {len(disps)} disparities but {len(scales)} scales")
-        names = list(outputs.get("names") or [f"s{s}" for s in scales])
+        names = list(names or [f"s{s}" for s in scales])
         if len(names) != len(scales) or len(set(names)) != len(names):
-            raise ValueError(f"outputs['names']: expected {len(scales)} distinct names, got {names}")
+            raise ValueError(f"names: expected {len(scales)} distinct names (the model's output_names), got {names}")
         if len(self.weights_r) != len(scales):
             raise ValueError(
                 f"weights_r: expected {len(scales)} weights (one per scale, coarse to fine: {scales}), "
@@ -272,8 +274,8 @@ class DisparityLoss(nn.Module):
             raise ValueError(f"image: expected size {size} (the ground truth's), got {tuple(image.shape[-2:])}")
         return second_order_smoothness(d, resize_to_scale(image.to(d.dtype), 1, s, d.shape[-2:]), self.second_order_beta)
 
-    def forward(self, outputs: dict, gt: torch.Tensor, valid: torch.Tensor | None = None, image=None):
-        disps, scales, names = self._pyramid(outputs)
+    def forward(self, outputs: dict, gt: torch.Tensor, valid: torch.Tensor | None = None, image=None, names=None):
+        disps, scales, names = self._pyramid(outputs, names)
         _check_map("gt", gt)
         valid = torch.isfinite(gt) if valid is None else valid
         if valid.shape != gt.shape:

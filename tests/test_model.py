@@ -244,7 +244,7 @@ def test_cascade_refines_the_no_rp_disparity():
     with torch.no_grad():
         out, ref = model(left, right), base(left, right)
         torch.testing.assert_close(out["disparities"][0], ref["disparity"], rtol=0, atol=0)
-        assert out["names"] == ["s1", "cascade"] and out["scales"] == [1, 1]
+        assert model.output_names == ["s1", "cascade"] and out["scales"] == [1, 1]
         # A zero residual head: the cascaded network returns its input.
         model.cascade.casc_res[0].weight.zero_()
         model.cascade.casc_res[0].bias.zero_()

@@ -60,13 +60,33 @@ PAD_MULTIPLE = 8  # the encoder's coarsest resolution, 1/8
 # ResNet stage, the correlation range of the paper. Every layer of the full model is there.
 TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 1, 1, 1))
 
+# The preset of the shipped weights (edgestereo/weights/): a network that trains through the
+# three stages in about an hour on 2 CPU cores. A quarter of the channels, a second
+# bottleneck in res4 (the deepest full-width stage: +10 % parameters, +4 % step time measured),
+# displacements 0..48 at 1/2 resolution, i.e. disparities up to 96 px at full resolution.
+# 1,555,088 parameters; one training step at 256 x 512 in the benchmark report.
+SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1))
+PRESETS = {"tiny": TINY, "small": SMALL}
+
+
+def preset_config(name: str, **overrides) -> dict:
+    """The keyword arguments of preset ``name`` (:data:`PRESETS`: "tiny", "small"), with ``overrides``."""
+    if name not in PRESETS:
+        raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
+    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm"}
+    if unknown:
+        raise TypeError(f"{name}_config: unknown argument(s) {sorted(unknown)}")
+    return {**PRESETS[name], **overrides}
+
 
 def tiny_config(**overrides) -> dict:
     """The keyword arguments of the ``tiny`` preset (see :data:`TINY`), with ``overrides``."""
-    unknown = set(overrides) - set(TINY) - {"ops", "embed_edge", "stem", "input_norm"}
-    if unknown:
-        raise TypeError(f"tiny_config: unknown argument(s) {sorted(unknown)}")
-    return {**TINY, **overrides}
+    return preset_config("tiny", **overrides)
+
+
+def small_config(**overrides) -> dict:
+    """The keyword arguments of the ``small`` preset (see :data:`SMALL`), with ``overrides``."""
+    return preset_config("small", **overrides)
 
 
 STEMS = ("deep", "resnet")
@@ -193,7 +213,8 @@ class EdgeStereo(nn.Module):
     - ``disparities``: list coarse -> fine of ``Tensor[B, 1, ceil(H/s), ceil(W/s)]``, each in
       pixels of its own scale 1/s; ``scales``: the list of s (e.g. ``[4, 2, 1]`` for RP_4,
       ``[1]`` for no_RP, ``[1, 1]`` for cascade: before and after the cascaded network);
-      ``names``: one name per output (``s4``, ``s2``, ``s1``; ``s1``, ``cascade``);
+      the model's ``output_names`` name them (``s4``, ``s2``, ``s1``; ``s1``, ``cascade``), for
+      the loss's logged terms (not in the dict: ``torch.export`` saves no strings);
     - ``disparity``: the full-resolution one (``disparities[-1]``, ``Tensor[B, 1, H, W]``);
     - ``edge``: sigmoid edge map ``Tensor[B, 1, ceil(H/2), ceil(W/2)]``, ``edge_logits`` its
       logits, ``edge_side_logits`` the four side outputs' logits (same shape), for RCF deep
@@ -240,6 +261,11 @@ class EdgeStereo(nn.Module):
     def tiny(cls, **overrides) -> "EdgeStereo":
         """The ``tiny`` preset (:data:`TINY`: RP_4, width 1/8, one bottleneck per stage)."""
         return cls(**tiny_config(**overrides))
+
+    @classmethod
+    def small(cls, **overrides) -> "EdgeStereo":
+        """The ``small`` preset (:data:`SMALL`: RP_4, width 1/4, displacements 0..48), the shipped weights' model."""
+        return cls(**small_config(**overrides))
 
     def _init_weights(self):
         for m in self.modules():
@@ -328,7 +354,7 @@ class EdgeStereo(nn.Module):
         if self.cascade is not None:
             disparities.append(self.cascade(feats, disp))
         disparities = [_crop(d, h, w, s) for d, s in zip(disparities, self.scales)]
-        out.update(disparities=disparities, scales=list(self.scales), names=list(self.output_names),
+        out.update(disparities=disparities, scales=list(self.scales),
                    disparity=disparities[-1])
         return out
 

@@ -13,12 +13,13 @@ from ..config import ConfigError
 def _dataset_classes():
     from .. import data
 
-    return {"synthetic": data.SyntheticStereo, "flyingthings3d": data.FlyingThings3D,
+    return {"synthetic": data.SyntheticStereo, "layered": data.LayeredStereo, "flyingthings3d": data.FlyingThings3D,
             "kitti": data.KITTIStereo, "middlebury": data.Middlebury, "edge": data.EdgeDataset,
             "multicue": data.MulticueEdges, "pascal_context": data.PascalContextEdges}
 
 
-EDGE_NAMES = ("edge", "synthetic", "multicue", "pascal_context", "mix")
+EDGE_NAMES = ("edge", "synthetic", "layered", "multicue", "pascal_context", "mix")
+SCENES = ("synthetic", "layered")  # stereo generators whose edge_view() is an edge dataset
 
 
 def _construct(classes, name: str, kwargs: dict, key: str):
@@ -53,7 +54,7 @@ def _edge_dataset(spec: dict, key: str) -> Dataset:
                       for part, sub in parts.items()})
     else:
         ds = _construct(_dataset_classes(), name, kwargs, key)
-        ds = ds.edge_view() if name == "synthetic" else ds
+        ds = ds.edge_view() if name in SCENES else ds
     try:
         return ds if list(rotations) == [0] and not flip else EdgeVariants(ds, rotations, flip)
     except (TypeError, ValueError) as e:
@@ -63,7 +64,7 @@ def _edge_dataset(spec: dict, key: str) -> Dataset:
 def build_dataset(spec: dict, key: str) -> Dataset:
     """The dataset of config section ``key`` (``data.stereo``, ``data.edge``, ``data.val``).
 
-    ``name: synthetic`` in ``data.edge`` is the edge view of those synthetic scenes.
+    ``name: synthetic`` (or ``layered``) in ``data.edge`` is the edge view of those synthetic scenes.
     """
     if key == "data.edge":
         return _edge_dataset(spec, key)
@@ -72,7 +73,7 @@ def build_dataset(spec: dict, key: str) -> Dataset:
     name = kwargs.pop("name")
     if name not in classes:
         raise ConfigError(f"{key}.name: expected one of {sorted(classes)}, got {name!r}")
-    if name in EDGE_NAMES and name != "synthetic":
+    if name in EDGE_NAMES and name not in SCENES:
         raise ConfigError(f"{key}.name: {name!r} has no stereo pairs; use a stereo dataset")
     return _construct(classes, name, kwargs, key)
 

@@ -139,7 +139,8 @@ class Stepper:
             terms = {"edge_loss": t["edge_loss"], "edge_fuse": t["edge_fuse"]}
         else:
             out = self.net(mb["left"], mb["right"])
-            loss, terms = self.disp_loss(out, mb["disparity"], mb["valid"], image=mb["left"])
+            loss, terms = self.disp_loss(out, mb["disparity"], mb["valid"], image=mb["left"],
+                                         names=self.model.output_names)
             if self.edge_weight > 0:
                 el, t = self.edge_loss(out, mb["edge"])
                 loss = loss + self.edge_weight * el
