@@ -5,13 +5,16 @@ name of a file in ``edgestereo/configs/``: ``paper``, ``tiny_synthetic``), merge
 :data:`DEFAULTS` and applies the overrides in order, e.g.
 ``["stage2.lr=0.01", "data.crop=[64,128]"]`` (values are parsed as YAML, so lists, ``null``,
 ``true`` and numbers work; ``1e-4`` is read as a number too). Every key is checked: an unknown
-key or a value of the wrong type is an error naming the key.
+key, a value of the wrong type or out of range is an error naming the key
+(:mod:`edgestereo.config_checks`).
 
 Sections (see ``configs/paper.yaml`` for every key with a comment):
 
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
 - ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
-  (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``; ``null`` = the preset's);
+  (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``, ``embed_edge``, ``stem``,
+  ``input_norm``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
+  ``pretrained_stem`` (an ImageNet ResNet-50 file);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
   (not merged key by key: another dataset has other arguments); augmentation (``crop``,
@@ -20,17 +23,24 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``loss``: the weights of :class:`edgestereo.losses.DisparityLoss` and
   :class:`edgestereo.losses.EdgeLoss`;
 - ``stage1``, ``stage2``, ``stage3``: ``iterations``, ``batch_size`` (the global batch, over
-  all processes), ``optimizer`` (``sgd``, the paper's, or ``adamw``), ``lr``, ``momentum`` (Adam's beta1), ``weight_decay``, ``power`` (poly), ``clip_grad_norm``
-  (``null`` = no clipping, the paper's SGD; else the global gradient norm is clipped), ``max_seconds``
-  (a wall-clock cap; ``null`` = none), ``crop`` (``null`` = ``data.crop``); ``stage2`` and
-  ``stage3`` also ``freeze_stem`` (``true``, the paper: the shared stem keeps its stage-1 weights);
-  ``stage3`` also ``edge_loss_weight``;
+  all processes), ``optimizer`` (``sgd``, the paper's, or ``adamw``), ``lr``, ``momentum`` (Adam's
+  beta1), ``weight_decay``, ``schedule`` (``poly`` with ``power``, or ``step`` with ``step_size``
+  and ``gamma``), ``clip_grad_norm`` (``null`` = no clipping, the paper's SGD; else the global
+  gradient norm is clipped), ``max_seconds`` (a wall-clock cap; ``null`` = none), ``crop``
+  (``null`` = ``data.crop``), ``random_scale`` and ``photometric`` (the augmentation),
+  ``freeze_stem`` (``auto``: frozen once it holds trained weights, as the paper's ImageNet stem
+  is in all three stages; ``true`` / ``false``); ``stage1`` also ``pad``, ``stage3``
+  ``edge_loss_weight``;
 - ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations),
   ``threads`` (torch intra-op threads per process; ``null`` = torch's default),
   ``zero_init_residual`` (start each residual-pyramid step as the identity), ``constant_init_coarse``
-  (start the decoder's regression conv as the constant prediction; both in :mod:`edgestereo.train`);
+  (start the decoder's regression conv as the constant prediction; both in :mod:`edgestereo.train`),
+  ``tensorboard`` (also log to ``OUTPUT/tensorboard``; needs the ``tensorboard`` package),
+  ``init_from`` (fine-tuning: the weights of a checkpoint, ``--init-from``);
 - ``val``: ``batch_size``, ``max_pairs`` (the first N pairs; ``null`` = all), ``edge_thresholds``
-  (for ODS/OIS), ``gt_range``.
+  (for ODS/OIS), ``gt_range``, ``every`` (also validate every N iterations of a stage; 0 = only at
+  the end of each stage). ``data.val``'s defaults are the protocol ``edgestereo evaluate`` uses
+  (:mod:`edgestereo.protocol`), so both give one checkpoint the same numbers.
 """
 from __future__ import annotations
 
@@ -40,6 +50,8 @@ import os
 from pathlib import Path
 
 import yaml
+
+from .protocol import EDGE_THRESHOLDS, FLYINGTHINGS3D
 
 __all__ = ["DEFAULTS", "CONFIG_DIR", "ConfigError", "load_config", "apply_override", "model_config",
            "config_names", "dump_config", "validate", "diff_configs"]
@@ -69,7 +81,7 @@ DEFAULTS: dict = {
         "edge": {"name": "mix", "parts": {
             "multicue": {"root": None, "kind": "edges", "rotations": [0, 90, 180, 270], "flip": True},
             "pascal_context": {"root": None, "rotations": [0], "flip": True}}},
-        "val": {"name": "flyingthings3d", "root": None, "split": "test", "pass_name": "clean", "protocol": 2},
+        "val": {"name": "flyingthings3d", "root": None, **FLYINGTHINGS3D},  # the protocol evaluate uses
         "crop": [321, 513],
         "scale_range": [0.5, 2.0],
         "color_shift": 20.0,
@@ -95,8 +107,8 @@ DEFAULTS: dict = {
     "stage2": _stage(200000, 16, 0.01, 0.0001),
     "stage3": _stage(200000, 16, 0.002, 0.0001, edge_loss_weight=1.0),
     "train": {"micro_batches": 8, "log_every": 20, "checkpoint_every": 1000, "threads": None,
-              "zero_init_residual": False, "constant_init_coarse": False, "init_from": None},
-    "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": 99, "gt_range": None},
+              "zero_init_residual": False, "constant_init_coarse": False, "tensorboard": False, "init_from": None},
+    "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": EDGE_THRESHOLDS, "gt_range": None, "every": 0},
 }
 
 # Sections replaced as a whole by a file (their keys are a dataset's keyword arguments).
@@ -104,8 +116,6 @@ OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
 MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm")
-# Lists of any length >= 1 (one loss weight per output of the model's pyramid).
-FREE_LENGTH = ("loss.weights_r", "loss.weights_sm")
 
 
 def config_names() -> list[str]:
@@ -220,10 +230,6 @@ def _check_type(path: str, value, default):
         if not isinstance(value, str):
             raise ConfigError(f"{path}: expected a string, got {value!r}")
         return value
-    if isinstance(default, list) and path in FREE_LENGTH:
-        if not isinstance(value, (list, tuple)) or not value:
-            raise ConfigError(f"{path}: expected a list of numbers (one per output of the pyramid), got {value!r}")
-        return [_check_type(f"{path}[{i}]", v, default[0]) for i, v in enumerate(value)]
     if isinstance(default, list):
         if not isinstance(value, (list, tuple)) or len(value) != len(default):
             raise ConfigError(f"{path}: expected a list of {len(default)} values, got {value!r}")
@@ -231,122 +237,29 @@ def _check_type(path: str, value, default):
     return value
 
 
-def _walk(config: dict, defaults: dict, prefix: str = "") -> None:
-    for key, default in defaults.items():
-        path = f"{prefix}{key}"
-        if path in OPEN_SECTIONS or key == "freeze_stem":  # freeze_stem: "auto" or a bool, checked below
-            continue
-        if isinstance(default, dict):
-            _walk(config[key], default, path + ".")
-        else:
-            config[key] = _check_type(path, config[key], default)
-
-
-def _positive(path, value, allow_zero=False, kind=(int,)):
-    ok = not isinstance(value, bool) and isinstance(value, kind) and (value >= 0 if allow_zero else value > 0)
-    if not ok:
-        raise ConfigError(f"{path}: expected a number {'>= 0' if allow_zero else '> 0'}, got {value!r}")
-
-
 def validate(config: dict) -> dict:
-    """Checks types and ranges in place (ints made floats where a float is expected); returns ``config``."""
-    _walk(config, DEFAULTS)
-    if config["model"]["preset"] not in MODEL_PRESETS:
-        raise ConfigError(f"model.preset: expected one of {MODEL_PRESETS}, got {config['model']['preset']!r}")
-    if not isinstance(config["seed"], int) or isinstance(config["seed"], bool) or config["seed"] < 0:
-        raise ConfigError(f"seed: expected an int >= 0, got {config['seed']!r}")
-    data = config["data"]
-    for name in ("stereo", "edge", "val"):
-        spec = data[name]
-        if not isinstance(spec, dict) or not isinstance(spec.get("name"), str):
-            raise ConfigError(f"data.{name}: expected a mapping with a dataset 'name', got {spec!r}")
-    for key in ("crop",):
-        c = data[key]
-        if c is not None and (len(c) != 2 or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
-            raise ConfigError(f"data.crop: expected [height, width] positive ints or null, got {c!r}")
-    _positive("data.workers", data["workers"], allow_zero=True)
-    _positive("data.constant_pairs", data["constant_pairs"])
-    for k in (1, 2, 3):
-        s = config[f"stage{k}"]
-        p = f"stage{k}"
-        _positive(f"{p}.iterations", s["iterations"], allow_zero=True)
-        _positive(f"{p}.batch_size", s["batch_size"])
-        for key in ("lr", "momentum", "weight_decay", "power"):
-            _positive(f"{p}.{key}", s[key], allow_zero=key != "lr", kind=(int, float))
-        if s["max_seconds"] is not None:
-            _positive(f"{p}.max_seconds", s["max_seconds"], kind=(int, float))
-        if s["optimizer"] not in OPTIMIZERS:
-            raise ConfigError(f"{p}.optimizer: expected one of {OPTIMIZERS}, got {s['optimizer']!r}")
-        if s["clip_grad_norm"] is not None:
-            _positive(f"{p}.clip_grad_norm", s["clip_grad_norm"], kind=(int, float))
-        c = s["crop"]
-        if c is not None and (not isinstance(c, (list, tuple)) or len(c) != 2
-                              or any(isinstance(v, bool) or not isinstance(v, int) or v < 1 for v in c)):
-            raise ConfigError(f"{p}.crop: expected [height, width] positive ints or null, got {c!r}")
-    _positive("stage3.edge_loss_weight", config["stage3"]["edge_loss_weight"], allow_zero=True, kind=(int, float))
-    t = config["train"]
-    for key in ("micro_batches", "log_every", "checkpoint_every"):
-        _positive(f"train.{key}", t[key])
-    if t["threads"] is not None:
-        _positive("train.threads", t["threads"])
-    _positive("val.batch_size", config["val"]["batch_size"])
-    if config["val"]["max_pairs"] is not None:
-        _positive("val.max_pairs", config["val"]["max_pairs"])
-    _positive("val.edge_thresholds", config["val"]["edge_thresholds"])
-    r = config["val"]["gt_range"]
-    if r is not None and (not isinstance(r, (list, tuple)) or len(r) != 2 or not r[0] < r[1]):
-        raise ConfigError(f"val.gt_range: expected [lo, hi] with lo < hi, or null, got {r!r}")
-    _validate_recipe(config)
+    """Checks the type and range of every key in place (ints made floats where a number is
+    expected; see :mod:`edgestereo.config_checks`) and the keys that exclude each other; returns
+    ``config``."""
+    from .config_checks import check_all
+
+    check_all(config, DEFAULTS, _check_type)
+    if config["model"]["pretrained_stem"] is not None and config["train"]["init_from"] is not None:
+        raise ConfigError("model.pretrained_stem: train.init_from (--init-from) replaces every weight, the "
+                          "ImageNet ones included; set only one of the two")
     return config
 
 
-def _choice(path: str, value, choices) -> None:
-    if value not in choices or isinstance(value, bool):
-        raise ConfigError(f"{path}: expected one of {tuple(choices)}, got {value!r}")
-
-
-def _validate_recipe(config: dict) -> None:
-    """The keys of the schedules, the stem, the ablations and fine-tuning."""
-    from .losses import SMOOTHNESS
-    from .model.edgestereo import INPUT_NORMS, PYRAMIDS, STEMS
-    from .schedule import SCHEDULES
-
-    for k in (1, 2, 3):
-        s, p = config[f"stage{k}"], f"stage{k}"
-        _choice(f"{p}.schedule", s["schedule"], SCHEDULES)
-        _positive(f"{p}.step_size", s["step_size"])
-        _positive(f"{p}.gamma", s["gamma"], kind=(int, float))
-        if not (s["freeze_stem"] == "auto" or isinstance(s["freeze_stem"], bool)):
-            raise ConfigError(f"{p}.freeze_stem: expected auto, true or false, got {s['freeze_stem']!r}")
-    m = config["model"]
-    for key, choices in (("pyramid", PYRAMIDS), ("stem", STEMS), ("input_norm", INPUT_NORMS)):
-        if m[key] is not None:
-            _choice(f"model.{key}", m[key], choices)
-    for key in ("use_edge", "embed_edge"):
-        if m[key] is not None and not isinstance(m[key], bool):
-            raise ConfigError(f"model.{key}: expected true, false or null, got {m[key]!r}")
-    paths = [("model.pretrained_stem", m["pretrained_stem"]), ("train.init_from", config["train"]["init_from"])]
-    for path, value in paths:
-        if value is not None and not (isinstance(value, str) and value):
-            raise ConfigError(f"{path}: expected a file path or null, got {value!r}")
-    if all(v is not None for _, v in paths):
-        raise ConfigError("model.pretrained_stem: train.init_from (--init-from) replaces every weight, the "
-                          "ImageNet ones included; set only one of the two")
-    L = config["loss"]
-    _choice("loss.smoothness", L["smoothness"], SMOOTHNESS)
-    for key in ("charbonnier_alpha", "charbonnier_eps"):
-        _positive(f"loss.{key}", L[key], kind=(int, float))
-    _positive("loss.second_order_beta", L["second_order_beta"], allow_zero=True, kind=(int, float))
-    _positive("loss.beta", L["beta"], allow_zero=True, kind=(int, float))
-
-
 def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
-    """The defaults, merged with the YAML file ``path_or_name`` (a path or a shipped config name,
-    a list of them, merged in order, or ``None`` for the defaults alone), then ``overrides``
-    (``"key=value"`` strings), validated. ``["paper_kitti", "ablations/t3_rp8"]``: the KITTI
-    fine-tuning with Table 3's RP_8 model."""
+    """The defaults, merged with ``path_or_name`` (a YAML file: a path or a shipped config name;
+    a list of them, merged in order; or a config dict, such as a checkpoint's; or ``None`` for the
+    defaults alone), then ``overrides`` (``"key=value"`` strings), validated. Keys the dict lacks
+    (a config written before they existed) get their defaults. ``["paper_kitti",
+    "ablations/t3_rp8"]``: the KITTI fine-tuning with Table 3's RP_8 model."""
     config = copy.deepcopy(DEFAULTS)
-    names = [] if path_or_name is None else (
+    if isinstance(path_or_name, dict):
+        _merge(config, copy.deepcopy(path_or_name))
+    names = [] if path_or_name is None or isinstance(path_or_name, dict) else (
         list(path_or_name) if isinstance(path_or_name, (list, tuple)) else [path_or_name])
     for name in names:
         path = _resolve_path(name)

@@ -14,7 +14,9 @@
 #     --set data.stereo.root=/data/FlyingThings3D --set data.val.root=/data/FlyingThings3D
 # Fine-tuning: paper_kitti.yaml, paper_middlebury.yaml. The ablations of Tables 2-4:
 # configs/ablations/ and docs/ablations.md. The paper trained on eight GTX 1080 Ti GPUs (Caffe);
-# on a CPU these 440K iterations of the full model take months.
+# on a CPU these 440K iterations of the full model take months (about 18 s per stage-2 iteration
+# on a 2-core CPU, estimated from the full model's forward time in the README; each stage prints
+# its own estimate from its first iterations). Use a GPU or many machines (torchrun, README).
 
 seed: 0                           # [ours] model init, data order and augmentation draws
 
@@ -52,11 +54,11 @@ data:
         root: null
         rotations: [0]
         flip: true
-  val:                            # evaluated after each stage
-    name: flyingthings3d
+  val:                            # evaluated after each stage (and every val.every iterations)
+    name: flyingthings3d          # the defaults are edgestereo evaluate's (edgestereo/protocol.py): one number per checkpoint
     root: null
     split: test
-    pass_name: clean
+    pass_name: final              # [ours] the pass the field reports; the paper does not say which
     protocol: 2                   # [paper] ground truth < 192: the FlyingThings3D protocol of Tables 2-3
   crop: [321, 513]                # [paper] stages 2-3 random crop, 513 x 321 (height x width here)
   scale_range: [0.5, 2.0]         # [paper] random scaling
@@ -149,6 +151,7 @@ train:
   threads: null                   # torch threads per process (null = torch's default: the cores, or OMP_NUM_THREADS)
   zero_init_residual: false       # [paper: not mentioned, so default init] true: each residual step starts as identity
   constant_init_coarse: false     # [paper: idem] true: the decoder's disp_{s0} starts as the constant prediction
+  tensorboard: false              # true: also log to OUTPUT/tensorboard (needs the tensorboard package)
   init_from: null                 # weights of a checkpoint (--init-from): fine-tuning, see paper_kitti.yaml
 
 val:
@@ -156,3 +159,4 @@ val:
   max_pairs: null                 # evaluate the first N pairs of data.val (null = all)
   edge_thresholds: 99             # thresholds of the edge ODS/OIS (BSDS's benchmark uses 99)
   gt_range: null                  # [lo, hi]: score only pixels with lo <= gt < hi
+  every: 0                        # also validate every N iterations of a stage (0: only at each stage's end)
