@@ -12,7 +12,9 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
 - ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
-  (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``; ``null`` = the preset's);
+  (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``, ``embed_edge``, ``stem``,
+  ``input_norm``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
+  ``pretrained_stem`` (an ImageNet ResNet-50 file);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
   (not merged key by key: another dataset has other arguments); augmentation (``crop``,
@@ -21,16 +23,20 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``loss``: the weights of :class:`edgestereo.losses.DisparityLoss` and
   :class:`edgestereo.losses.EdgeLoss`;
 - ``stage1``, ``stage2``, ``stage3``: ``iterations``, ``batch_size`` (the global batch, over
-  all processes), ``optimizer`` (``sgd``, the paper's, or ``adamw``), ``lr``, ``momentum`` (Adam's beta1), ``weight_decay``, ``power`` (poly), ``clip_grad_norm``
-  (``null`` = no clipping, the paper's SGD; else the global gradient norm is clipped), ``max_seconds``
-  (a wall-clock cap; ``null`` = none), ``crop`` (``null`` = ``data.crop``); ``stage2`` and
-  ``stage3`` also ``freeze_stem`` (``true``, the paper: the shared stem keeps its stage-1 weights);
-  ``stage3`` also ``edge_loss_weight``;
+  all processes), ``optimizer`` (``sgd``, the paper's, or ``adamw``), ``lr``, ``momentum`` (Adam's
+  beta1), ``weight_decay``, ``schedule`` (``poly`` with ``power``, or ``step`` with ``step_size``
+  and ``gamma``), ``clip_grad_norm`` (``null`` = no clipping, the paper's SGD; else the global
+  gradient norm is clipped), ``max_seconds`` (a wall-clock cap; ``null`` = none), ``crop``
+  (``null`` = ``data.crop``), ``random_scale`` and ``photometric`` (the augmentation),
+  ``freeze_stem`` (``auto``: frozen once it holds trained weights, as the paper's ImageNet stem
+  is in all three stages; ``true`` / ``false``); ``stage1`` also ``pad``, ``stage3``
+  ``edge_loss_weight``;
 - ``train``: ``micro_batches`` per process, ``log_every``, ``checkpoint_every`` (iterations),
   ``threads`` (torch intra-op threads per process; ``null`` = torch's default),
   ``zero_init_residual`` (start each residual-pyramid step as the identity), ``constant_init_coarse``
   (start the decoder's regression conv as the constant prediction; both in :mod:`edgestereo.train`),
-  ``tensorboard`` (also log to ``OUTPUT/tensorboard``; needs the ``tensorboard`` package);
+  ``tensorboard`` (also log to ``OUTPUT/tensorboard``; needs the ``tensorboard`` package),
+  ``init_from`` (fine-tuning: the weights of a checkpoint, ``--init-from``);
 - ``val``: ``batch_size``, ``max_pairs`` (the first N pairs; ``null`` = all), ``edge_thresholds``
   (for ODS/OIS), ``gt_range``, ``every`` (also validate every N iterations of a stage; 0 = only at
   the end of each stage). ``data.val``'s defaults are the protocol ``edgestereo evaluate`` uses
@@ -59,21 +65,22 @@ class ConfigError(ValueError):
 
 def _stage(iterations, batch_size, lr, weight_decay, **extra):
     return {"iterations": iterations, "batch_size": batch_size, "optimizer": "sgd", "lr": lr, "momentum": 0.9,
-            "weight_decay": weight_decay, "power": 0.9, "clip_grad_norm": None, "max_seconds": None,
-            "crop": None, **extra}
+            "weight_decay": weight_decay, "schedule": "poly", "power": 0.9, "step_size": 10000, "gamma": 0.1,
+            "clip_grad_norm": None, "max_seconds": None, "crop": None, "random_scale": True, "photometric": True,
+            "freeze_stem": "auto", **extra}
 
 
-# The paper's settings (momentum 0.9, poly power 0.9, the augmentation, the crop 321 x 513,
-# the loss weights, beta = 2, the RCF edge loss); the rest (iterations, batch sizes, learning
-# rates, weight decay) are OUR choices, marked so in configs/paper.yaml and not claimed to be
-# the paper's.
+# The paper's recipe ("Implementation Details"); configs/paper.yaml is this dict with every
+# value's provenance, [paper] or [ours], in a comment.
 DEFAULTS: dict = {
     "seed": 0,
     "model": {"preset": "full", "pyramid": None, "max_disp": None, "use_edge": None, "width": None,
-              "blocks": None},
+              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "pretrained_stem": None},
     "data": {
         "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
-        "edge": {"name": "edge", "root": None, "list_file": "train_pair.lst"},
+        "edge": {"name": "mix", "parts": {
+            "multicue": {"root": None, "kind": "edges", "rotations": [0, 90, 180, 270], "flip": True},
+            "pascal_context": {"root": None, "rotations": [0], "flip": True}}},
         "val": {"name": "flyingthings3d", "root": None, **FLYINGTHINGS3D},  # the protocol evaluate uses
         "crop": [321, 513],
         "scale_range": [0.5, 2.0],
@@ -87,16 +94,20 @@ DEFAULTS: dict = {
         "weights_sm": [0.06, 0.08, 0.1],
         "beta": 2.0,
         "smoothness": "edge_aware",
+        "charbonnier_alpha": 0.45,
+        "charbonnier_eps": 0.001,
+        "second_order_beta": 1.0,
         "edge_eta": 0.5,
         "edge_lambda": 1.1,
         "edge_side_weight": 1.0,
         "edge_fuse_weight": 1.0,
     },
-    "stage1": _stage(40000, 8, 0.01, 0.0002),
-    "stage2": _stage(200000, 4, 0.01, 0.0001, freeze_stem=True),
-    "stage3": _stage(100000, 4, 0.001, 0.0001, freeze_stem=True, edge_loss_weight=1.0),
-    "train": {"micro_batches": 1, "log_every": 20, "checkpoint_every": 1000, "threads": None,
-              "zero_init_residual": False, "constant_init_coarse": False, "tensorboard": False},
+    "stage1": _stage(40000, 16, 0.01, 0.0002, schedule="step", crop=[513, 513], random_scale=False,
+                     photometric=False, pad=True),
+    "stage2": _stage(200000, 16, 0.01, 0.0001),
+    "stage3": _stage(200000, 16, 0.002, 0.0001, edge_loss_weight=1.0),
+    "train": {"micro_batches": 8, "log_every": 20, "checkpoint_every": 1000, "threads": None,
+              "zero_init_residual": False, "constant_init_coarse": False, "tensorboard": False, "init_from": None},
     "val": {"batch_size": 1, "max_pairs": None, "edge_thresholds": EDGE_THRESHOLDS, "gt_range": None, "every": 0},
 }
 
@@ -104,11 +115,12 @@ DEFAULTS: dict = {
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
+MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm")
 
 
 def config_names() -> list[str]:
-    """The names of the config files that ship with the package."""
-    return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+    """The names of the config files that ship with the package (``ablations/...`` included)."""
+    return sorted(p.relative_to(CONFIG_DIR).with_suffix("").as_posix() for p in CONFIG_DIR.rglob("*.yaml"))
 
 
 def _resolve_path(path_or_name) -> Path:
@@ -117,7 +129,7 @@ def _resolve_path(path_or_name) -> Path:
         if not p.is_file():
             raise ConfigError(f"config: {p}: no such file")
         return p
-    named = CONFIG_DIR / f"{p.name}.yaml"
+    named = CONFIG_DIR / f"{p.as_posix()}.yaml"
     if not named.is_file():
         raise ConfigError(f"config: {path_or_name!r} is neither a file nor one of the shipped configs "
                           f"{config_names()}")
@@ -227,23 +239,30 @@ def _check_type(path: str, value, default):
 
 def validate(config: dict) -> dict:
     """Checks the type and range of every key in place (ints made floats where a number is
-    expected; see :mod:`edgestereo.config_checks`); returns ``config``."""
+    expected; see :mod:`edgestereo.config_checks`) and the keys that exclude each other; returns
+    ``config``."""
     from .config_checks import check_all
 
     check_all(config, DEFAULTS, _check_type)
+    if config["model"]["pretrained_stem"] is not None and config["train"]["init_from"] is not None:
+        raise ConfigError("model.pretrained_stem: train.init_from (--init-from) replaces every weight, the "
+                          "ImageNet ones included; set only one of the two")
     return config
 
 
 def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
     """The defaults, merged with ``path_or_name`` (a YAML file: a path or a shipped config name;
-    or a config dict, such as a checkpoint's; or ``None`` for the defaults alone), then
-    ``overrides`` (``"key=value"`` strings), validated. Keys the dict lacks (a config written
-    before they existed) get their defaults."""
+    a list of them, merged in order; or a config dict, such as a checkpoint's; or ``None`` for the
+    defaults alone), then ``overrides`` (``"key=value"`` strings), validated. Keys the dict lacks
+    (a config written before they existed) get their defaults. ``["paper_kitti",
+    "ablations/t3_rp8"]``: the KITTI fine-tuning with Table 3's RP_8 model."""
     config = copy.deepcopy(DEFAULTS)
     if isinstance(path_or_name, dict):
         _merge(config, copy.deepcopy(path_or_name))
-    elif path_or_name is not None:
-        path = _resolve_path(path_or_name)
+    names = [] if path_or_name is None or isinstance(path_or_name, dict) else (
+        list(path_or_name) if isinstance(path_or_name, (list, tuple)) else [path_or_name])
+    for name in names:
+        path = _resolve_path(name)
         try:
             with open(path) as f:
                 data = yaml.safe_load(f)
@@ -261,21 +280,31 @@ def load_config(path_or_name="tiny_synthetic", overrides=()) -> dict:
     return validate(config)
 
 
-def model_config(config: dict) -> dict:
-    """The :class:`~edgestereo.model.EdgeStereo` keyword arguments (without ``ops``) of ``config``."""
-    from .model import PRESETS, EdgeStereo, preset_config  # the model is imported only when needed
+def model_config(config: dict, base: dict | None = None) -> dict:
+    """The :class:`~edgestereo.model.EdgeStereo` keyword arguments (without ``ops``) of ``config``.
+
+    A ``model`` key set to ``null`` takes the preset's value, or with ``base`` (the model
+    configuration of the ``train.init_from`` checkpoint) that checkpoint's, so that a
+    fine-tuning config need not repeat the architecture it starts from. ``input_norm: null``
+    is ``imagenet`` with ``model.pretrained_stem`` (what the ImageNet weights expect), else
+    the preset's (``none``).
+    """
+    from .model import PRESETS, full_config, preset_config  # the model is imported only when needed
 
     m = config["model"]
     if m["preset"] in PRESETS:
-        kwargs = preset_config(m["preset"])
+        kwargs = full_config(preset_config(m["preset"]))
     else:
-        import inspect
-
-        sig = inspect.signature(EdgeStereo.__init__)
-        kwargs = {k: sig.parameters[k].default for k in ("pyramid", "max_disp", "use_edge", "width", "blocks")}
-    for key in ("pyramid", "max_disp", "use_edge", "width", "blocks"):
+        kwargs = full_config({})
+    if base is not None:
+        kwargs.update({k: v for k, v in full_config(base).items() if k in MODEL_KEYS})
+    elif m["pretrained_stem"] is not None:
+        kwargs["input_norm"] = "imagenet"
+    for key in MODEL_KEYS:
         if m[key] is not None:
             kwargs[key] = m[key]
+    if m["embed_edge"] is None and (base is None or m["use_edge"] is not None):
+        kwargs["embed_edge"] = kwargs["use_edge"]  # follows use_edge unless set
     kwargs["blocks"] = [int(b) for b in kwargs["blocks"]]
     return kwargs
 

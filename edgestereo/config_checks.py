@@ -101,19 +101,34 @@ def nullable(check):
     return nullable_check
 
 
+def auto_or_boolean(key, v):
+    if v != "auto" and not isinstance(v, bool):
+        raise _error(key, "auto, true or false", v)
+    return v
+
+
+def path_string(key, v):
+    if not isinstance(v, str) or not v:
+        raise _error(key, "a file path", v)
+    return v
+
+
 def _stage_checks(k: int) -> dict:
     from .config import OPTIMIZERS
+    from .schedule import SCHEDULES
 
     p = f"stage{k}"
     checks = {
         f"{p}.iterations": integer(0), f"{p}.batch_size": integer(1), f"{p}.optimizer": choice(*OPTIMIZERS),
         f"{p}.lr": number(0, strict=True), f"{p}.momentum": number(0, hi=1, strict_hi=True),
-        f"{p}.weight_decay": number(0), f"{p}.power": number(0),
+        f"{p}.weight_decay": number(0), f"{p}.schedule": choice(*SCHEDULES), f"{p}.power": number(0),
+        f"{p}.step_size": integer(1), f"{p}.gamma": number(0, strict=True),
         f"{p}.clip_grad_norm": nullable(number(0, strict=True)), f"{p}.max_seconds": nullable(number(0, strict=True)),
-        f"{p}.crop": nullable(ints(2, 1)),
+        f"{p}.crop": nullable(ints(2, 1)), f"{p}.random_scale": boolean, f"{p}.photometric": boolean,
+        f"{p}.freeze_stem": auto_or_boolean,
     }
-    if k > 1:
-        checks[f"{p}.freeze_stem"] = boolean
+    if k == 1:
+        checks[f"{p}.pad"] = boolean
     return checks
 
 
@@ -122,23 +137,27 @@ def checks() -> dict:
     dataset sections (whose keys the dataset classes check)."""
     from .config import MODEL_PRESETS
     from .losses import SMOOTHNESS
-    from .model.edgestereo import PYRAMIDS
+    from .model.edgestereo import INPUT_NORMS, PYRAMIDS, STEMS
 
     table = {
         "seed": integer(0),
         "model.preset": choice(*MODEL_PRESETS), "model.pyramid": nullable(choice(*PYRAMIDS)),
         "model.max_disp": nullable(integer(0)), "model.use_edge": nullable(boolean),
         "model.width": nullable(number(0, strict=True)), "model.blocks": nullable(ints(4, 1)),
+        "model.embed_edge": nullable(boolean), "model.stem": nullable(choice(*STEMS)),
+        "model.input_norm": nullable(choice(*INPUT_NORMS)), "model.pretrained_stem": nullable(path_string),
         "data.crop": nullable(ints(2, 1)), "data.scale_range": nullable(interval()),
         "data.color_shift": number(0), "data.contrast_range": nullable(interval()),
         "data.workers": integer(0), "data.constant_pairs": integer(1),
         "loss.weights_r": numbers(0), "loss.weights_sm": numbers(0), "loss.beta": number(0),
-        "loss.smoothness": choice(*SMOOTHNESS), "loss.edge_eta": number(0, hi=1), "loss.edge_lambda": number(0),
+        "loss.smoothness": choice(*SMOOTHNESS), "loss.charbonnier_alpha": number(0, strict=True),
+        "loss.charbonnier_eps": number(0, strict=True), "loss.second_order_beta": number(0), "loss.edge_eta": number(0, hi=1), "loss.edge_lambda": number(0),
         "loss.edge_side_weight": number(0), "loss.edge_fuse_weight": number(0),
         "stage3.edge_loss_weight": number(0),
         "train.micro_batches": integer(1), "train.log_every": integer(1), "train.checkpoint_every": integer(1),
         "train.threads": nullable(integer(1)), "train.zero_init_residual": boolean,
         "train.constant_init_coarse": boolean, "train.tensorboard": boolean,
+        "train.init_from": nullable(path_string),
         "val.batch_size": integer(1), "val.max_pairs": nullable(integer(1)), "val.edge_thresholds": integer(1),
         "val.gt_range": nullable(interval(lo=float("-inf"), strict=True, closed=False)), "val.every": integer(0),
     }

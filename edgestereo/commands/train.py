@@ -1,10 +1,12 @@
 """``edgestereo train``: train EdgeStereo in the paper's three stages from a config file.
 
-The config: a shipped one (paper, tiny_synthetic, ...) or a YAML file, with --set KEY=VALUE
-overrides; every key is type- and range-checked (edgestereo.config). With --resume the run
+The config: a shipped one (paper, tiny_synthetic, paper_kitti, ablations/ROW, ...) or a YAML
+file, several merged in order with repeated -c, with --set KEY=VALUE overrides; every key is type- and range-checked (edgestereo.config). With --resume the run
 continues DIR/checkpoint.pt exactly where it stopped, with the checkpoint's own config and op
 backend (--set may change only what does not alter the result: logging, checkpoint interval,
-threads, time caps). Data-parallel with torchrun (see edgestereo.train).
+threads, time caps). --init-from CKPT fine-tunes: the checkpoint's weights only, this config's
+optimizer, schedule and stages (paper_kitti, paper_middlebury). Data-parallel with torchrun (see
+edgestereo.train).
 
 Writes into OUTPUT:
   checkpoint.pt               the latest state (weights, optimizer, schedule, random states):
@@ -29,9 +31,13 @@ from . import OPS_BACKENDS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("-c", "--config", default=None, metavar="NAME|FILE",
-                        help="a YAML config file or a shipped config (paper, tiny_synthetic, small_layered); default "
-                             "tiny_synthetic, or with --resume the checkpoint's own")
+    parser.add_argument("-c", "--config", action="append", default=None, metavar="NAME|FILE",
+                        help="a YAML config file or a shipped config (paper, paper_kitti, ablations/t3_rp8, "
+                             "tiny_synthetic, small_layered, ...); repeat to merge several in order (-c paper_kitti "
+                             "-c ablations/t3_rp8); default tiny_synthetic, or with --resume the checkpoint's own")
+    parser.add_argument("--init-from", default=None, metavar="CKPT",
+                        help="start from the weights of this checkpoint (fine-tuning): only the weights; the "
+                             "config, optimizer, schedule and stages are this run's (sets train.init_from)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config value (YAML syntax), e.g. --set stage2.lr=0.01 "
                              "--set data.crop=[64,128]; repeatable")
@@ -70,9 +76,13 @@ def resolve(args) -> tuple[dict, str, str]:
     """``(config, output folder, ops)`` of the arguments: with --resume (and no --config) the
     checkpoint's config with the --set changes, and its op backend unless --ops is given."""
     from ..checkpoint import load_checkpoint
-    from ..config import ConfigError, load_config
+    from ..config import ConfigError, load_config, validate
     from ..training.run import CHECKPOINT_NAME
 
+    init_from = getattr(args, "init_from", None)  # callers building their own namespace may omit it
+    if args.resume and init_from is not None:
+        raise ConfigError("--init-from starts a new run from a checkpoint's weights; --resume continues a run: "
+                          "give one of the two")
     if args.resume:
         if args.output is None:
             raise ConfigError("--resume: give the folder of the run to continue (-o DIR)")
@@ -83,9 +93,13 @@ def resolve(args) -> tuple[dict, str, str]:
                   else load_config(state.get("train_config"), args.overrides))
         ops = args.ops or state.get("ops") or "native"
         return config, args.output, ops
-    name = args.config or "tiny_synthetic"
-    output = args.output or os.path.join("runs", Path(name).stem)
-    return load_config(name, args.overrides), output, args.ops or "native"
+    names = args.config or ["tiny_synthetic"]
+    output = args.output or os.path.join("runs", Path(names[-1]).stem)
+    config = load_config(names, args.overrides)
+    if init_from is not None:  # a path, not parsed as YAML
+        config["train"]["init_from"] = init_from
+        validate(config)
+    return config, output, args.ops or "native"
 
 
 def run(args: argparse.Namespace) -> int:
