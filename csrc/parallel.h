@@ -1,10 +1,10 @@
-// The one work scheduler of the ops: items [0, items) are handed out in chunks from
-// a shared counter to at most one worker per thread, rather than split evenly up
-// front, so a thread slowed down by a busy core does not hold the other up. Every
-// item is computed the same way whichever thread takes it, so results do not
-// depend on the schedule (the kernels keep their items independent). The workers
-// run on torch's own thread pool (the stable ABI's parallel_for), so
-// torch.set_num_threads applies.
+// The one work scheduler of the ops (correlation, warp and smoothness all use it):
+// items [0, items) are handed out in chunks from a shared counter to at most one
+// worker per thread, rather than split evenly up front, so a thread slowed down by a
+// busy core does not hold the other up. Every item is computed the same way
+// whichever thread takes it, so results do not depend on the schedule (the kernels
+// keep their items independent). The workers run on torch's own thread pool (the
+// stable ABI's parallel_for), so torch.set_num_threads applies.
 #pragma once
 
 #include <torch/csrc/stable/ops.h>

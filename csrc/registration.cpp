@@ -1,7 +1,9 @@
 // The one place where the dispatcher schemas of every op are declared, on torch's
 // stable ABI (STABLE_TORCH_LIBRARY): the library loads into any torch >= its
 // TORCH_TARGET_VERSION (setup.py). CPU kernels: STABLE_TORCH_LIBRARY_IMPL(edgestereo_ops,
-// CPU, m) in csrc/<op>/<op>.cpp. Autograd and fake (meta) kernels: edgestereo_ops/ (Python).
+// CPU, m) in csrc/<op>/<op>.cpp. Autograd and fake (meta) kernels: each op's Python
+// module, edgestereo_ops/<op>.py (correlation.py, warp.py, smoothness.py; the ops are
+// listed once in edgestereo_ops/registry.py).
 // A backward op returns an empty tensor (shape [0]) for a gradient it was not asked for.
 #include "python_api.h"  // first: it sets the limited API
 

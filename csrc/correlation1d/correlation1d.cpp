@@ -34,8 +34,11 @@ Shape check_args(const Tensor& left, const Tensor& right, int64_t max_disp,
                groups,       min_disp, stride,     (max_disp - min_disp) / stride + 1};
 }
 
-// Work items are image rows, in chunks of a few (at least ~8 chunks per thread):
-// the kernels prefetch the next row of their chunk while computing one.
+// Work items are image rows, in chunks of at most 8 (at least ~8 chunks per thread,
+// so a thread slowed by a busy core does not hold the other up). Within an item the
+// row copies prefetch their rows 2 channels ahead (kernel_impl.h: measured, the main
+// size's two row copies 13.5 -> 11.7 ms on one thread); prefetching the next item's
+// rows during the tiles was measured to cost as much as it saved, and is not done.
 template <class Fn>
 void run_items(int64_t items, Fn kernel) {
   const int64_t chunk = items / (8 * num_threads());

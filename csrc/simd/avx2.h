@@ -10,8 +10,8 @@
 // - gathers (vgatherdps/vgatherdpd) only from small L1-resident buffers, where the
 //   ops' patterns leave no cheaper shuffle (correlation's diagonal read-back);
 // - the two-source permute is two vpermps and a vblendvps (no vpermt2ps in AVX2);
-// - streaming stores (vmovntps) only where a kernel asks for them, and the kernels
-//   ask only where cpu_traits() says they pay off (csrc/isa.h).
+// - streaming stores (vmovntps) only where a kernel asks for them; each op's
+//   tuning.h says for which outputs, from measurements of its write pattern.
 #pragma once
 
 namespace edgestereo {

@@ -1,6 +1,9 @@
 // The portable backend: 16-byte GCC/Clang vector extensions, no intrinsics and no
-// target pragma, so the compiler lowers them for the baseline ISA of the build (SSE2
-// on x86-64, Advanced SIMD on aarch64). Included by simd.h only.
+// target pragma, so the compiler lowers them for the baseline ISA of the build: SSE2
+// on x86-64; on aarch64 the 128-bit Advanced SIMD (NEON) registers that every aarch64
+// CPU has (tests/aarch64.sh runs this path's tests there, under qemu). There is no
+// NEON path with intrinsics: on aarch64 this backend is the only one. Included by
+// simd.h only.
 //
 // Operations the baseline ISA lacks (gathers, variable permutes, masked memory
 // access, SSE2's floor) are lane loops; the ops' tuning keeps them out of inner

@@ -12,6 +12,7 @@
 #include "common.h"
 #include "isa.h"
 #include "output_cache.h"
+#include "parallel.h"
 #include "smoothness/kernel.h"
 
 namespace edgestereo {
@@ -120,7 +121,7 @@ Tensor forward_typed(const Shape& s, const Tensor& D, const Tensor& E,
   if (red == Reduction::none) {
     Tensor out = empty_cpu({s.B, 1, s.H, s.W}, dtype);
     a.out = out.mutable_data_ptr<T>();
-    torch::stable::parallel_for(0, items, g, [&](int64_t b, int64_t e) { fwd(s, a, b, e); });
+    parallel_chunks(items, g, [&] { return [&](int64_t b, int64_t e) { fwd(s, a, b, e); }; });
     return out;
   }
   // One partial sum per fixed block, added in block order by this thread: the same
@@ -130,7 +131,7 @@ Tensor forward_typed(const Shape& s, const Tensor& D, const Tensor& E,
   const bool counting = valid.has_value() && red == Reduction::mean;
   a.partial = partial;
   a.count = counting ? count : nullptr;
-  torch::stable::parallel_for(0, items, g, [&](int64_t b, int64_t e) { fwd(s, a, b, e); });
+  parallel_chunks(items, g, [&] { return [&](int64_t b, int64_t e) { fwd(s, a, b, e); }; });
   double total = 0.0;
   for (int64_t i = 0; i < items; ++i) total += partial[i];
   if (red == Reduction::mean) {
@@ -185,12 +186,14 @@ void backward_typed(const Shape& s, const Tensor& G, const Tensor& D, const Tens
   }
   const int64_t rows = s.B * s.H, items = (rows + a.rows_per_item - 1) / a.rows_per_item;
   const int64_t g = grain(kBackwardPixelsPerThread, a.rows_per_item, s.W);
-  torch::stable::parallel_for(0, items, g, [&](int64_t b, int64_t e) {
-    if constexpr (sizeof(T) == 4) {
-      k.backward_f32(s, a, b, e);
-    } else {
-      k.backward_f64(s, a, b, e);
-    }
+  parallel_chunks(items, g, [&] {
+    return [&](int64_t b, int64_t e) {
+      if constexpr (sizeof(T) == 4) {
+        k.backward_f32(s, a, b, e);
+      } else {
+        k.backward_f64(s, a, b, e);
+      }
+    };
   });
 }
 

@@ -1,0 +1,235 @@
+// Times the kernel tables directly, without torch: the per-path kernels of
+// csrc/simd/kernels_<isa>.cpp on the benchmark shapes, float32, outputs reused between
+// calls (as the output cache does), work items handed out in chunks to T threads from
+// a shared counter (as csrc/parallel.h). For A/B measurements of kernel changes: a
+// rebuild of one path takes a minute, the extension's build several.
+//
+//   g++ -std=c++17 -O3 -fno-math-errno -pthread -Icsrc -o /tmp/kernel_timing \
+//       bench/kernel_timing.cpp csrc/simd/kernels_portable.cpp csrc/simd/kernels_avx2.cpp
+//   /tmp/kernel_timing [threads] [reps]
+//
+// Prints one line per op, case and path: the median ms over the repetitions, the paths
+// taking turns within each repetition.
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <memory>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "correlation1d/kernel.h"
+#include "disparity_warp/kernel.h"
+#include "isa.h"
+#include "smoothness/kernel.h"
+
+namespace es = edgestereo;
+
+namespace {
+
+int g_threads = 2;
+
+// body(begin, end) over items [0, n) in chunks, on g_threads threads; make() once per thread.
+void parallel(int64_t n, int64_t chunk, const std::function<std::function<void(int64_t, int64_t)>()>& make) {
+  std::atomic<int64_t> next{0};
+  chunk = std::max<int64_t>(chunk, 1);
+  auto work = [&] {
+    auto body = make();
+    for (;;) {
+      const int64_t b = next.fetch_add(chunk);
+      if (b >= n) break;
+      body(b, std::min(n, b + chunk));
+    }
+  };
+  std::vector<std::thread> ts;
+  for (int t = 1; t < g_threads; ++t) ts.emplace_back(work);
+  work();
+  for (auto& t : ts) t.join();
+}
+
+float* buffer(int64_t n) {  // 2 MB aligned, faulted in
+  void* p = nullptr;
+  if (posix_memalign(&p, size_t(2) << 20, size_t(std::max<int64_t>(n, 1)) * 4) != 0) std::abort();
+  std::memset(p, 0, size_t(n) * 4);
+  return static_cast<float*>(p);
+}
+
+float* randn(int64_t n, unsigned seed) {
+  float* p = buffer(n);
+  std::mt19937 g(seed);
+  std::normal_distribution<float> d;
+  for (int64_t i = 0; i < n; ++i) p[i] = d(g);
+  return p;
+}
+
+struct Case {
+  std::string op, name;
+  std::function<void(es::Isa)> run;
+};
+
+template <es::Isa I>
+const es::correlation1d::Kernels& corr() { return es::correlation1d::kernels<I>(); }
+
+void add_correlation(std::vector<Case>& cases, const char* name, int64_t C, int64_t H, int64_t W,
+                     int64_t max_disp, int64_t min_disp, int64_t G) {
+  using namespace es::correlation1d;
+  const int64_t D = max_disp - min_disp + 1;
+  Shape s{1, C, H, W, G, min_disp, 1, D};
+  float* l = randn(C * H * W, 1);
+  float* r = randn(C * H * W, 2);
+  float* out = buffer(G * D * H * W);
+  float* g = randn(G * D * H * W, 3);
+  float* gl = buffer(C * H * W);
+  float* gr = buffer(C * H * W);
+  auto table = [](es::Isa isa) -> const Kernels& {
+    return isa == es::Isa::avx2 ? kernels<es::Isa::avx2>() : kernels<es::Isa::portable>();
+  };
+  auto chunk = [](int64_t items) { return std::min<int64_t>(8, items / (8 * g_threads)); };
+  cases.push_back({"correlation fwd", name, [=](es::Isa isa) {
+                     const Kernels& k = table(isa);
+                     Pointers<float> p{l, r, out, nullptr, nullptr, nullptr};
+                     const int64_t n = k.forward_items(s, 4);
+                     parallel(n, chunk(n), [&] { return [&](int64_t b, int64_t e) { k.forward_f32(s, p, b, e); }; });
+                   }});
+  cases.push_back({"correlation bwd", name, [=](es::Isa isa) {
+                     const Kernels& k = table(isa);
+                     Pointers<float> p{l, r, nullptr, g, gl, gr};
+                     const int64_t n = k.backward_items(s, 4);
+                     parallel(n, chunk(n), [&] { return [&](int64_t b, int64_t e) { k.backward_f32(s, p, b, e); }; });
+                   }});
+}
+
+void add_warp(std::vector<Case>& cases, int64_t C, int64_t H, int64_t W, const char* kind) {
+  using namespace es::disparity_warp;
+  Shape s{1, C, H, W, false};
+  float* f = randn(C * H * W, 1);
+  float* d = buffer(H * W);
+  std::mt19937 gen(4);
+  std::uniform_real_distribution<float> u(0, 48);
+  const std::string k(kind);
+  if (k == "constant") {
+    for (int64_t i = 0; i < H * W; ++i) d[i] = 20.3f;
+  } else if (k == "rough") {
+    for (int64_t i = 0; i < H * W; ++i) d[i] = u(gen);
+  } else {  // smooth: a coarse random grid (1/32) interpolated bilinearly
+    const int64_t ch = std::max<int64_t>(H / 32, 2), cw = std::max<int64_t>(W / 32, 2);
+    std::vector<float> c(ch * cw);
+    for (auto& v : c) v = u(gen);
+    for (int64_t y = 0; y < H; ++y)
+      for (int64_t x = 0; x < W; ++x) {
+        const float fy = std::clamp((y + 0.5f) * ch / H - 0.5f, 0.0f, float(ch - 1));
+        const float fx = std::clamp((x + 0.5f) * cw / W - 0.5f, 0.0f, float(cw - 1));
+        const int64_t y0 = std::min<int64_t>(int64_t(fy), ch - 2), x0 = std::min<int64_t>(int64_t(fx), cw - 2);
+        const float wy = fy - y0, wx = fx - x0;
+        d[y * W + x] = (1 - wy) * ((1 - wx) * c[y0 * cw + x0] + wx * c[y0 * cw + x0 + 1]) +
+                       wy * ((1 - wx) * c[(y0 + 1) * cw + x0] + wx * c[(y0 + 1) * cw + x0 + 1]);
+      }
+  }
+  float* out = buffer(C * H * W);
+  float* g = randn(C * H * W, 5);
+  float* gf = buffer(C * H * W);
+  float* gd = buffer(H * W);
+  auto table = [](es::Isa isa) -> const Kernels& {
+    return isa == es::Isa::avx2 ? kernels<es::Isa::avx2>() : kernels<es::Isa::portable>();
+  };
+  auto run = [=](es::Isa isa, bool backward) {
+    const Kernels& k = table(isa);
+    Pointers<float> p{f, d, backward ? nullptr : out, nullptr, backward ? g : nullptr,
+                      backward ? gf : nullptr, backward ? gd : nullptr};
+    const int64_t bytes = k.scratch_bytes(s, 4, backward);
+    const int64_t rows = H, per_row = (C + 1) * W;
+    const int64_t chunk = std::min<int64_t>((int64_t(1) << 16) / per_row, rows / (8 * g_threads));
+    parallel(rows, chunk, [&] {
+      void* scratch = nullptr;
+      if (posix_memalign(&scratch, 64, size_t(bytes)) != 0) std::abort();
+      std::shared_ptr<void> owner(scratch, std::free);
+      return std::function<void(int64_t, int64_t)>([&k, &s, p, owner](int64_t b, int64_t e) {
+        if (p.out) {
+          k.forward_f32(s, p, owner.get(), b, e);
+        } else {
+          k.backward_f32(s, p, owner.get(), b, e);
+        }
+      });
+    });
+  };
+  const std::string name = "C=" + std::to_string(C) + " " + std::to_string(H) + "x" + std::to_string(W) + " " + k;
+  cases.push_back({"warp fwd", name, [=](es::Isa isa) { run(isa, false); }});
+  cases.push_back({"warp bwd", name, [=](es::Isa isa) { run(isa, true); }});
+}
+
+void add_smoothness(std::vector<Case>& cases, int64_t H, int64_t W) {
+  using namespace es::smoothness;
+  Shape s{1, H, W};
+  float* d = randn(H * W, 1);
+  float* e = randn(H * W, 2);
+  float* gd = buffer(H * W);
+  float* ge = buffer(H * W);
+  auto table = [](es::Isa isa) -> const Kernels& {
+    return isa == es::Isa::avx2 ? kernels<es::Isa::avx2>() : kernels<es::Isa::portable>();
+  };
+  const std::string name = std::to_string(H) + "x" + std::to_string(W);
+  cases.push_back({"smoothness fwd", name, [=](es::Isa isa) {
+                     const Kernels& k = table(isa);
+                     std::vector<double> partial(kMaxForwardItems);
+                     ForwardArgs<float> a{d, e, nullptr, -2.0f, 0, nullptr, partial.data(), nullptr};
+                     // (the entry point's block size: ~8K pixels, at most kMaxForwardItems blocks)
+                     a.rows_per_item = std::max<int64_t>((8192 + W - 1) / W, (H + kMaxForwardItems - 1) / kMaxForwardItems);
+                     const int64_t n = (H + a.rows_per_item - 1) / a.rows_per_item;
+                     parallel(n, (n + g_threads - 1) / g_threads,
+                              [&] { return [&](int64_t b, int64_t end) { k.forward_f32(s, a, b, end); }; });
+                   }});
+  cases.push_back({"smoothness bwd", name, [=](es::Isa isa) {
+                     const Kernels& k = table(isa);
+                     BackwardArgs<float> a{d, e, nullptr, -2.0f, std::max<int64_t>((16384 + W - 1) / W, 8),
+                                           nullptr, 1.0f / float(H * W), gd, ge};
+                     const int64_t n = (H + a.rows_per_item - 1) / a.rows_per_item;
+                     parallel(n, (n + g_threads - 1) / g_threads,
+                              [&] { return [&](int64_t b, int64_t end) { k.backward_f32(s, a, b, end); }; });
+                   }});
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  g_threads = argc > 1 ? std::atoi(argv[1]) : 2;
+  const int reps = argc > 2 ? std::atoi(argv[2]) : 15;
+  const char* only = argc > 3 ? argv[3] : "";
+  std::vector<Case> cases;
+  const std::string sel(only);
+  if (sel.empty() || sel == "correlation") {
+    add_correlation(cases, "main", 128, 272, 480, 96, 0, 1);
+    add_correlation(cases, "residual", 32, 544, 960, 10, -10, 1);
+    add_correlation(cases, "group-wise", 320, 64, 128, 47, 0, 40);
+  }
+  if (sel.empty() || sel == "warp") {
+    for (const char* kind : {"constant", "smooth", "rough"}) add_warp(cases, 32, 544, 960, kind);
+    add_warp(cases, 128, 272, 480, "smooth");
+  }
+  if (sel.empty() || sel == "smoothness") add_smoothness(cases, 544, 960);
+  const es::Isa paths[] = {es::Isa::portable, es::Isa::avx2};
+  std::printf("| op | case | portable ms | avx2 ms | avx2 / portable |\n|---|---|---|---|---|\n");
+  for (const Case& c : cases) {
+    std::vector<double> t[2];
+    for (int i = 0; i < 2; ++i) c.run(paths[i]);  // warm-up
+    for (int rep = 0; rep < reps; ++rep)
+      for (int i = 0; i < 2; ++i) {
+        const auto t0 = std::chrono::steady_clock::now();
+        c.run(paths[i]);
+        t[i].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      }
+    double med[2];
+    for (int i = 0; i < 2; ++i) {
+      std::sort(t[i].begin(), t[i].end());
+      med[i] = t[i][t[i].size() / 2];
+    }
+    std::printf("| %s | %s | %.3f | %.3f | %.2f |\n", c.op.c_str(), c.name.c_str(), med[0], med[1], med[1] / med[0]);
+    std::fflush(stdout);
+  }
+  return 0;
+}
