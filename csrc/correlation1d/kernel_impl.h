@@ -144,15 +144,17 @@ void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo,
   }
 }
 
-// Writes lanes [0, n) of v to row positions pos0 + S * l (streaming a full
-// aligned vector: results are written once, so skip the read-for-ownership).
+// Writes lanes [0, n) of v to row positions pos0 + S * l; a full aligned vector
+// with a streaming store when `stream` (results are written once: no read for
+// ownership; whether that pays depends on the CPU and the write pattern, see
+// tuning.h).
 template <class T>
-void store_lanes(T* row, int64_t pos0, int64_t S, typename sv::Vec<T>::R v, int n) {
+void store_lanes(T* row, int64_t pos0, int64_t S, typename sv::Vec<T>::R v, int n, bool stream) {
   using V = sv::Vec<T>;
   constexpr int N = V::N;
   if (S == 1) {
     T* dst = row + pos0;
-    if (n == N && (reinterpret_cast<uintptr_t>(dst) & (sizeof(v) - 1)) == 0)
+    if (stream && n == N && (reinterpret_cast<uintptr_t>(dst) & (sizeof(v) - 1)) == 0)
       V::stream(dst, v);
     else if (n == N)
       V::storeu(dst, v);
@@ -186,6 +188,21 @@ inline void prefetch_row(const T* row, int64_t n) {
 }
 
 int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
+
+// Store policy (Tune, per path): the forward volume (D * G planes, each visited with
+// one vector per x vector) and the backward's gradient rows (cg channel rows per
+// transposed block) are streamed when the path's tuning says so for that many
+// interleaved output streams and the output is far larger than the caches.
+template <class T>
+bool stream_forward(const Shape& s) {
+  const int64_t bytes = s.B * s.G * s.D * s.H * s.W * int64_t(sizeof(T));
+  return bytes >= Tune::stream_bytes && s.D >= Tune::stream_fwd_min_planes;
+}
+template <class T>
+bool stream_backward(const Shape& s) {
+  const int64_t bytes = s.B * s.C * s.H * s.W * int64_t(sizeof(T));
+  return bytes >= Tune::stream_bytes && Tune::stream_bwd;
+}
 
 // A narrow band is cheaper without the N - 1 extra diagonals: plain unaligned
 // loads of the shifted rows instead of broadcasts (about half the FMA rate, but
@@ -308,6 +325,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
   T* const SB = buf + o_sb;
+  const bool stream_out = stream_forward<T>(s);
   const typename V::GI out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
   const typename V::R scale = V::set1(T(1) / T(cg));
   for (int64_t item = begin; item < end; ++item) {
@@ -350,18 +368,18 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
           const int e = static_cast<int>(clamp64(e0 + k - x0, a, nx));
           // (Tiles skipped below hold only lanes outside [a, e).)
           const typename V::R v = a < e ? V::keep(V::mul(sums(k, a, e), scale), a, e) : V::zero();
-          store_lanes(row0 + k * plane, r + S * x0, S, v, nx);
+          store_lanes(row0 + k * plane, r + S * x0, S, v, nx, stream_out);
         };
         for (int64_t k = k_begin; k < kf0; ++k) masked(k);
         // Whole aligned vectors in aligned planes: streamed directly (store_lanes'
         // per-vector checks measured 2 % of the main-size forward).
         T* const first = row0 + x0;
-        if (S == 1 && nx == N && planes_aligned &&
+        if (stream_out && S == 1 && nx == N && planes_aligned &&
             (reinterpret_cast<uintptr_t>(first) & (sizeof(typename V::R) - 1)) == 0)
           for (int64_t k = kf0; k < kf1; ++k) V::stream(first + k * plane, V::mul(sums(k, 0, N), scale));
         else
           for (int64_t k = kf0; k < kf1; ++k)
-            store_lanes(row0 + k * plane, r + S * x0, S, V::mul(sums(k, 0, N), scale), nx);
+            store_lanes(row0 + k * plane, r + S * x0, S, V::mul(sums(k, 0, N), scale), nx, stream_out);
         for (int64_t k = kf1; k < k_end; ++k) masked(k);
       };
       for (int64_t x0 = 0; x0 < Xp; x0 += N) {
@@ -450,6 +468,7 @@ struct PendingStore {
   T* first_row = nullptr;
   int64_t cpd = 0, nq = 0, cg = 0, plane = 0, pos0 = 0, S = 1;
   T scale = T(1);
+  bool stream = false;
   int64_t q = 0, c0 = 0;  // next block
 
   int64_t blocks() const {
@@ -469,7 +488,7 @@ struct PendingStore {
       V::transpose(v);
       const int cnt = static_cast<int>(min64(N, nq - q));
       for (int64_t c = 0; c < N && c0 + c < cg; ++c)
-        store_lanes(first_row + (c0 + c) * plane, pos0 + S * q, S, V::mul(v[c], sc), cnt);
+        store_lanes(first_row + (c0 + c) * plane, pos0 + S * q, S, V::mul(v[c], sc), cnt, stream);
       c0 += N;
       if (c0 >= cg) c0 = 0, q += N;
     }
@@ -506,6 +525,7 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
   T* const CT = buf + o_t;  // RT[j' + D - 1] or LT[x' - jl] (one at a time)
   T* const OT[2] = {buf + o_o, buf + o_o2};  // result rows [column][channel], by phase parity
   const T* crow[N];
+  const bool stream_out = stream_backward<T>(s);
   PendingStore<T> pending;
   int cur = 0;
   // A phase: tiles (x0 over [0, nt) by X, per channel block) writing OT[cur] while
@@ -519,7 +539,7 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
         pending.step(per_tile);
       }
     pending.finish();
-    pending = PendingStore<T>{OT[cur], first_row, cpd, nq, cg, s.H * s.W, pos0, S, T(1) / T(cg)};
+    pending = PendingStore<T>{OT[cur], first_row, cpd, nq, cg, s.H * s.W, pos0, S, T(1) / T(cg), stream_out};
     cur ^= 1;
   };
   for (int64_t item = begin; item < end; ++item) {

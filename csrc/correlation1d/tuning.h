@@ -15,6 +15,13 @@ struct Tuning {
   static constexpr int64_t narrow_fwd = int64_t(1) << 30;
   // Channels ahead that the row copies prefetch (2-12 measured on the Xeon, 2 best).
   static constexpr int64_t stage_prefetch = 2;
+  // Store policy (see stream_forward): outputs of at least stream_bytes, the forward
+  // volume when it has at least stream_fwd_min_planes planes, the gradients if
+  // stream_bwd. (Before the policy existed every path streamed every whole aligned
+  // vector: kept where nothing else was measured.)
+  static constexpr int64_t stream_bytes = 0;
+  static constexpr int64_t stream_fwd_min_planes = 1;
+  static constexpr bool stream_bwd = true;
 };
 
 template <>
@@ -23,6 +30,18 @@ struct Tuning<::edgestereo::Isa::avx2> {
   static constexpr int lanes_x1 = 7, lanes_x2 = 3;
   static constexpr int64_t narrow_fwd = 8;
   static constexpr int64_t stage_prefetch = 2;
+  // Store policy on Zen 3 (AMD EPYC, family 25 model 1). A 32-byte vector is half a
+  // line; each x vector of the forward writes half a line of each of the D planes,
+  // each backward block half a line of each of cg channel rows. Streamed half lines
+  // cost a partial write-combining flush each unless the other half follows soon:
+  // issue 12's one-off build measured the residual forward (D = 21) 45.4 ms streamed
+  // against 33.2 ms plain, but the main forward (D = 97, 128 channels: long tiles
+  // between the halves; a 51 MB volume against a 32 MB L3) 57.9 ms streamed
+  // against 66.3 ms plain. So: the forward volume streamed from 64 planes, the
+  // gradients plainly stored (see the README's per-path table for the effect).
+  static constexpr int64_t stream_bytes = int64_t(16) << 20;
+  static constexpr int64_t stream_fwd_min_planes = 64;
+  static constexpr bool stream_bwd = false;
 };
 
 template <>
@@ -31,4 +50,9 @@ struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int lanes_x1 = 15, lanes_x2 = 7;
   static constexpr int64_t narrow_fwd = 16;  // measured on the Xeon at the main and residual sizes
   static constexpr int64_t stage_prefetch = 2;
+  // Streaming stores everywhere, as on the Xeon before the policy existed (a 64-byte
+  // vector is one whole line per visit).
+  static constexpr int64_t stream_bytes = 0;
+  static constexpr int64_t stream_fwd_min_planes = 1;
+  static constexpr bool stream_bwd = true;
 };

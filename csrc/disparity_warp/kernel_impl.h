@@ -462,10 +462,16 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
     const TapBlock<V>& blk = blocks[k];
     const int64_t x = k * L;
     if (blk.win.n < 0) {
+      // A run of blocks whose taps do not fit (rough disparities) in one scalar range
+      // per channel, as the portable path does: per-block calls cost more than the
+      // range's own work there.
+      int64_t ke = k + 1;
+      while (ke < nblk && blocks[ke].win.n < 0) ++ke;
       for (int64_t c = 0; c < r.C; ++c) {
         const int64_t row = r.start + c * r.HW;
-        forward_range(plan, F + row, out + row, x, x + L);
+        forward_range(plan, F + row, out + row, x, ke * L);
       }
+      k = ke - 1;
     } else if (blk.win.avail == 2 * L) {
       forward_block<V, true, kStream>(r, blk, F, out, x);
     } else {
@@ -600,27 +606,35 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
   constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
+  // Runs of blocks that take the scalar code (rough disparities) go in one range per
+  // channel, as in the forward; kd / kf: the blocks done so far by either gradient.
+  int64_t kd = 0, kf = 0;
   for (int64_t k = 0; k < nblk; ++k) {
     const int64_t x = k * L;
-    if (gd) {
+    if (gd && k >= kd) {
       if (taps[k].win.n < 0) {
-        slope_lanes(r, sc.plan, p.features, p.grad_out, gd, x, x + L);
+        kd = k + 1;
+        while (kd < nblk && taps[kd].win.n < 0) ++kd;
+        slope_lanes(r, sc.plan, p.features, p.grad_out, gd, x, kd * L);
       } else {
         slope_block<V>(r, sc.plan, taps[k], p.features, p.grad_out, gd, x);
       }
     }
-    if (p.grad_features) {
+    if (p.grad_features && k >= kf) {
       const Window& win = sc.wins[k];
       T* gf = p.grad_features;
-      for (int64_t c = 0; win.n <= 0 && c < r.C; ++c) {
-        const int64_t row = r.start + c * r.HW;
-        if (win.n < 0) {
-          scatter_range(sc.csr, p.grad_out + row, gf + row, x, x + L);
-        } else {
-          V::storeu(gf + row + x, V::zero());
+      if (win.n < 0) {
+        kf = k + 1;
+        while (kf < nblk && sc.wins[kf].n < 0) ++kf;
+        for (int64_t c = 0; c < r.C; ++c) {
+          const int64_t row = r.start + c * r.HW;
+          scatter_range(sc.csr, p.grad_out + row, gf + row, x, kf * L);
         }
+      } else if (win.n == 0) {
+        for (int64_t c = 0; c < r.C; ++c) V::storeu(gf + r.start + c * r.HW + x, V::zero());
+      } else {
+        gather_block_n<V, kStream>(r, win, sc.slots + k * kMaxSlots, p.grad_out, gf, x);
       }
-      if (win.n > 0) gather_block_n<V, kStream>(r, win, sc.slots + k * kMaxSlots, p.grad_out, gf, x);
     }
   }
   if (gd) slope_lanes(r, sc.plan, p.features, p.grad_out, gd, nblk * L, r.W);

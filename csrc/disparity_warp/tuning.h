@@ -27,6 +27,21 @@ struct Tuning<::edgestereo::Isa::portable> {
   static constexpr int64_t stream_bytes = int64_t(1) << 62;
 };
 
+// AVX2: a 32-byte vector is half a 64-byte line, so each block visit writes half a
+// line of each of the group's channel rows. Streamed, those half lines leave
+// partially filled write-combining buffers (flushed as partial writes): on Zen 3
+// (AMD EPYC, family 25 model 1) the C32 544x960 forward ran 59.2 ms streamed against
+// 9.4 ms with plain stores, constant disparity (issue 12's one-off build). Plain
+// stores, which let the line be read for ownership and written back whole.
+template <>
+struct Tuning<::edgestereo::Isa::avx2> {
+  static constexpr bool blocks = true;
+  static constexpr bool vector_plan = false;
+  static constexpr int64_t group = 4;
+  static constexpr int64_t ahead = 4;
+  static constexpr int64_t stream_bytes = int64_t(1) << 62;
+};
+
 // Measured on the Xeon (an earlier session): groups of 4 channels per block (their
 // lines of one block share an L1 set when the channel stride is a multiple of 4 KB,
 // so a group must stay well within the 12 ways), prefetch 4 blocks ahead, streaming
