@@ -1,13 +1,14 @@
 # The shipped weights (edgestereo/weights/small_layered.pt): the small preset on layered
-# natural-texture scenes, all three stages in about 10 minutes of an idle 2-core CPU (from the
-# measured step times) and about 45 minutes on the development machine shared by five developers
-# (the shipped run: docs/training_small.md).
+# natural-texture scenes, all three stages (300 / 1650 / 360 iterations, batch 4): about 30 minutes
+# of an idle 2-core CPU (from the measured exclusive step times, not a measured run) and 94 minutes
+# (5643 s) on the development machine at idle priority beside five developers' jobs (the shipped
+# run: docs/training_small.md).
 # Iteration counts, not wall-clock caps: the result does not depend on how loaded the machine is. Keys not
 # listed are the paper defaults of configs/paper.yaml; choices that are not the paper's are
 # marked [ours]; the measurements behind them are in docs/training_small.md.
 #
 #   OMP_WAIT_POLICY=PASSIVE edgestereo train --config small_layered -o runs/small_layered
-#   (needs the textures extra, scikit-image; PASSIVE: see docs/training_small.md, it changes no result)
+#   (needs scikit-image, in the train extra; PASSIVE: see docs/training_small.md, it changes no result)
 
 seed: 0
 
@@ -45,14 +46,14 @@ data:
                                   # function of the index); on the shared machine it sped the run up
 
 stage1:
-  iterations: 100
+  iterations: 300
   batch_size: 4                   # [ours] batch 4 (the paper: 16): twice the iterations for the same compute
   lr: 0.01
   schedule: poly                  # [ours] the paper's step schedule (x0.1 every 10K) is for 40K iterations
   crop: null                      # [ours] data.crop: the whole scene (the paper's 513 x 513 is for its photographs)
   photometric: true               # [ours] colour shift and contrast as in stages 2-3 (the paper's stage 1 has none)
 stage2:
-  iterations: 550
+  iterations: 1650
   batch_size: 4                   # [ours] as stage 1
   crop: [96, 192]                 # [ours] size curriculum: stage 2 on 96 x 192 crops (cheaper steps), stage 3 on
                                   # whole 128 x 256 scenes; at equal compute it matched whole scenes in EPE and
@@ -62,7 +63,7 @@ stage2:
   freeze_stem: false              # [ours] the stem is not ImageNet-pretrained here
   clip_grad_norm: 10.0            # [ours] a safety net against the rare huge step of a fresh head
 stage3:
-  iterations: 120
+  iterations: 360
   batch_size: 4                   # [ours] as stage 1
   crop: [128, 256]
   optimizer: adamw                # [ours]
