@@ -21,9 +21,9 @@ import math
 
 import torch
 
-from .metrics import DisparityMetrics, EdgeMetrics
+from .metrics import DisparityMetrics, EdgeMetrics, RegionMetrics, boundary_band, kitti_regions
 
-DISPARITY_KEYS = ("epe", "bad1", "bad2", "bad3", "bad5", "d1")
+DISPARITY_KEYS = ("epe", "bad1", "bad2", "bad3", "bad4", "bad5", "d1")
 
 
 class PooledDisparity:
@@ -74,6 +74,48 @@ class EdgeScores:
         return {"edge_metrics": self.metrics.compute()} if self.metrics.images else {}
 
 
+class RegionScores:
+    """Disparity metrics over regions of each pair (:class:`edgestereo.metrics.RegionMetrics`):
+
+    - ``bg`` / ``fg`` / ``all``: KITTI 2015's background and foreground objects, from the sample's
+      ``obj_map`` (D1-bg / D1-fg / D1-all of the paper's Table 10); pairs without one add nothing;
+    - ``boundary`` (with ``band``): the pixels within ``band`` px of a boundary (Table 6). The
+      boundaries are the sample's edge ground truth where the dataset has one, else the model's
+      own edge prediction (Table 6 takes EdgeStereo's edge predictions as KITTI's boundaries),
+      thresholded at ``threshold``.
+
+    Adds ``{region}_epe`` / ``{region}_d1`` / ``{region}_bad3`` columns to the pair's row and
+    ``regions`` (region -> pooled metrics) to the results.
+    """
+
+    def __init__(self, band: int | None = None, gt_range=None, threshold: float = 0.5):
+        self.band, self.threshold = band, threshold
+        self.metrics = RegionMetrics(("bg", "fg", "all", "boundary"), gt_range)
+        self.seen: list[str] = []
+
+    def update(self, sample, pred, row) -> None:
+        regions = dict(kitti_regions(sample["obj_map"])) if "obj_map" in sample else {}
+        if self.band is not None:
+            edges = sample["edge"] if "edge" in sample else pred.get("edge")
+            if edges is None:
+                raise ValueError("--boundary-band: the pair has no edge ground truth and the model no edge branch "
+                                 "to take the boundaries from")
+            regions["boundary"] = boundary_band(edges, self.band, self.threshold)
+        if not regions:
+            return
+        scored = self.metrics.update(pred["disparity"], sample["disparity"], sample["valid"], regions)
+        for name, m in scored.items():
+            row.update({f"{name}_{k}": m[k] for k in ("epe", "bad3", "d1")})
+            if name not in self.seen:
+                self.seen.append(name)
+
+    def result(self) -> dict:
+        if not self.seen:
+            return {}
+        computed = self.metrics.compute()
+        return {"regions": {name: computed[name] for name in self.seen}}
+
+
 class ConstantBaseline:
     """The metrics of a constant prediction (``value`` px everywhere) on the same pixels."""
 
@@ -114,8 +156,9 @@ class WorstPairs:
         return {"worst": [{"name": n, "index": i, "epe": e} for e, i, n, _ in self.worst()]}
 
 
-def standard(gt_range=None, edge_thresholds=99, worst: int = 0) -> list:
-    """The accumulators of ``edgestereo evaluate`` and of training validation."""
-    accs = [PooledDisparity(gt_range), MeanOverPairs(), EdgeScores(edge_thresholds)]
+def standard(gt_range=None, edge_thresholds=99, worst: int = 0, band: int | None = None) -> list:
+    """The accumulators of ``edgestereo evaluate`` and of training validation (``band``: the
+    boundary band of :class:`RegionScores`)."""
+    accs = [PooledDisparity(gt_range), MeanOverPairs(), EdgeScores(edge_thresholds), RegionScores(band, gt_range)]
     return accs + ([WorstPairs(worst)] if worst > 0 else [])
 

@@ -57,7 +57,7 @@ def _batches(dataset, batch_size: int):
 @torch.no_grad()
 def evaluate_model(model, dataset, output=None, *, worst: int = 0, gt_range=None, limit=None,
                    edge_thresholds: int = 99, batch_size: int = 1, accumulators=None, progress: bool = True,
-                   settings: dict | None = None, keep_rows: bool = True) -> dict:
+                   settings: dict | None = None, keep_rows: bool = True, band: int | None = None) -> dict:
     """Runs ``model`` (in eval mode; its modes are restored after) over ``dataset``.
 
     Args:
@@ -66,7 +66,9 @@ def evaluate_model(model, dataset, output=None, *, worst: int = 0, gt_range=None
         worst: keep the ``worst`` pairs of largest EPE (their sheets are written with ``output``).
         gt_range: score only pixels with ``lo <= gt < hi``. limit: the first ``limit`` pairs.
         batch_size: pairs per forward pass (> 1 needs pairs of one size). accumulators: replaces
-            :func:`edgestereo.accumulators.standard` (``gt_range``, ``edge_thresholds``, ``worst``).
+            :func:`edgestereo.accumulators.standard` (``gt_range``, ``edge_thresholds``, ``worst``, ``band``).
+        band: also score the pixels within ``band`` px of a boundary (``regions.boundary``, the
+            paper's Table 6; :class:`edgestereo.accumulators.RegionScores`).
 
         settings: what decided the numbers (dataset, protocol, checkpoint, ...), for ``metrics.json``.
         keep_rows: also return the CSV rows (``per_image``; a few hundred bytes per pair).
@@ -77,7 +79,7 @@ def evaluate_model(model, dataset, output=None, *, worst: int = 0, gt_range=None
     n = len(dataset) if limit is None else min(limit, len(dataset))
     if n < len(dataset):
         dataset = torch.utils.data.Subset(dataset, range(n))
-    accs = A.standard(gt_range, edge_thresholds, worst) if accumulators is None else list(accumulators)
+    accs = A.standard(gt_range, edge_thresholds, worst, band) if accumulators is None else list(accumulators)
     out_dir = None if output is None else Path(output)
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -122,6 +124,54 @@ def evaluate_model(model, dataset, output=None, *, worst: int = 0, gt_range=None
         for acc in accs:
             if isinstance(acc, A.WorstPairs):
                 write_worst_sheets(out_dir, dataset, acc.worst())
+    return result
+
+
+@torch.no_grad()
+def evaluate_edges(model, dataset, output=None, *, edge_thresholds: int = 99, limit=None, progress: bool = True,
+                   settings: dict | None = None) -> dict:
+    """Edge ODS/OIS of ``model``'s edge branch over an edge dataset (images with edge ground
+    truth, :class:`edgestereo.data.EdgeDataset`; the paper's Table 5 on BSDS500). The edge map is
+    brought from the network's 1/2 scale to the image's size as for stereo pairs
+    (:func:`edgestereo.api.outputs_at_input_size`). Writes ``metrics.json`` and ``per_image.csv``
+    (each image's best F-measure over the thresholds, ``f_ois``) into ``output`` if given;
+    returns ``{"count", "edge_metrics", "per_image"}``."""
+    from tqdm import tqdm
+
+    from .metrics import EdgeMetrics
+
+    if getattr(model, "edge", None) is None:
+        raise ValueError("the model has no edge branch (use_edge=False): there is no edge map to score")
+    n = len(dataset) if limit is None else min(limit, len(dataset))
+    pooled, rows = EdgeMetrics(thresholds=edge_thresholds), []
+    modes = {m: m.training for m in model.modules()}
+    model.eval()
+    try:
+        for i in tqdm(range(n), desc="evaluate edges", unit="image", disable=not progress, file=sys.stderr):
+            sample = dataset[i]
+            if "edge" not in sample:
+                raise ValueError(f"{sample.get('name', i)}: no edge ground truth (an image-only list such as test.lst?)")
+            image = sample["image"][None]
+            out = model.forward_edge(image)
+            edge = outputs_at_input_size({"disparity": None, "edge": out["edge"]}, image.shape[-2:])["edge"][0]
+            pooled.update(edge, sample["edge"])
+            single = EdgeMetrics(thresholds=edge_thresholds)
+            single.update(edge, sample["edge"])
+            rows.append({"name": sample["name"], "index": i, "f_ois": single.compute()["ois"]})
+    finally:
+        for m, training in modes.items():
+            m.training = training
+    if n == 0:
+        raise ValueError("the edge dataset holds no images")
+    result = {"count": n, "edge_metrics": pooled.compute(), "per_image": rows}
+    if output is not None:
+        out_dir = Path(output)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        csv_rows = CsvRows(out_dir / PER_IMAGE_NAME)
+        for row in rows:
+            csv_rows.write(row)
+        csv_rows.close()
+        write_metrics(out_dir / METRICS_NAME, result, settings or {})
     return result
 
 

@@ -1,13 +1,18 @@
 """``edgestereo evaluate``: disparity (and edge) metrics of a checkpoint over a dataset.
 
 Datasets in their published layouts: synthetic (generated), flyingthings3d (--pass, --protocol),
-kitti2012 / kitti2015 (--gt noc|occ), middlebury (MiddEval3: --resolution, --nocc). The
+kitti2012 / kitti2015 (--gt noc|occ; KITTI 2015's obj_map, where the root has it, adds D1-bg /
+D1-fg / D1-all), middlebury (MiddEval3: --resolution, --nocc), edges (images with edge maps:
+ODS/OIS of the edge branch, the paper's Table 5; root/images + root/edges, or --split LIST for
+a HED/RCF pair list such as BSDS500's test_pair.lst). --boundary-band PX also scores the pixels
+within PX of a boundary (Table 6): the dataset's edge ground truth, else the model's edge map. The
 defaults are the protocol training validation uses too (edgestereo.protocol): FlyingThings3D
 TEST, final pass, protocol 2; KITTI val, occ; Middlebury trainingQ, all pixels. Streaming:
 memory does not grow with the dataset (only the --worst K predictions are kept).
 
-Prints a table (EPE pooled over pixels and the mean of the per-pair EPEs, >1/2/3/5 px, D1;
-edge ODS/OIS where the data has edge ground truth).
+Prints a table (EPE pooled over pixels and the mean of the per-pair EPEs, >1/2/3/4/5 px, D1;
+the regions: background / foreground / all, near boundaries; edge ODS/OIS where the data has
+edge ground truth).
 
 Writes into OUTPUT:
   metrics.json     the results, and every setting that decided them (dataset, root, split, pass,
@@ -23,11 +28,12 @@ import sys
 from . import OPS_BACKENDS, OPS_HELP
 from .. import protocol as P
 
-DATASETS = ("synthetic", "flyingthings3d", "kitti2012", "kitti2015", "middlebury")
+STEREO_DATASETS = ("synthetic", "flyingthings3d", "kitti2012", "kitti2015", "middlebury")
+DATASETS = STEREO_DATASETS + ("edges",)
 # Options that apply to one dataset only: option -> (dataset(s), attribute).
 ONLY_FOR = {"--pass": (("flyingthings3d",), "pass_name"), "--protocol": (("flyingthings3d",), "protocol"),
             "--gt": (("kitti2012", "kitti2015"), "gt"), "--resolution": (("middlebury",), "resolution"),
-            "--nocc": (("middlebury",), "nocc")}
+            "--nocc": (("middlebury",), "nocc"), "--boundary-band": (STEREO_DATASETS, "boundary_band")}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -52,6 +58,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="middlebury: score only non-occluded pixels (mask0nocc.png)")
     p.add_argument("--gt-range", type=float, nargs=2, metavar=("LO", "HI"),
                    help="score only pixels with LO <= gt < HI")
+    p.add_argument("--boundary-band", type=int, default=None, metavar="PX",
+                   help="also score the pixels within PX of a boundary (the dataset's edge ground truth, else the "
+                        "model's edge map >= 0.5; the paper's Table 6 gives no band)")
     p.add_argument("--limit", type=int, metavar="N", help="evaluate only the first N pairs")
     p.add_argument("--num", type=int, default=16, metavar="N", help="synthetic: number of pairs (default: %(default)s)")
     p.add_argument("--seed", type=int, default=1000, help="synthetic: seed (default: %(default)s)")
@@ -80,6 +89,8 @@ def check_options(args) -> None:
             raise SystemExit(f"evaluate: --{name.replace('_', '-')}: expected a number >= 1, got {v}")
     if args.worst < 0:
         raise SystemExit(f"evaluate: --worst: expected a number >= 0, got {args.worst}")
+    if args.boundary_band is not None and args.boundary_band < 0:
+        raise SystemExit(f"evaluate: --boundary-band: expected a distance >= 0 in pixels, got {args.boundary_band}")
     if args.gt_range and not args.gt_range[0] < args.gt_range[1]:
         raise SystemExit(f"evaluate: --gt-range: expected LO < HI, got {args.gt_range}")
 
@@ -98,6 +109,8 @@ def make_dataset(args, progress: bool = True):
     if not args.root:
         raise SystemExit(f"evaluate: --root is required for --dataset {name}")
     settings = {"dataset": name, "root": os.path.abspath(args.root)}
+    if name == "edges":
+        return data.EdgeDataset(args.root, list_file=args.split), {**settings, "list_file": args.split}
     if name == "flyingthings3d":
         kw = {**P.FLYINGTHINGS3D, **({"split": args.split} if args.split else {}),
               **({"pass_name": args.pass_name} if args.pass_name else {}),
@@ -117,6 +130,9 @@ def make_dataset(args, progress: bool = True):
             raise SystemExit("evaluate: KITTI 2015 has no default validation split; pass --split trainval "
                              "(all 200 training pairs)")
         kw = {"split": args.split or P.KITTI["split"], "gt": args.gt or P.KITTI["gt"]}
+        # KITTI 2015's object maps, where the archive has them: D1-bg / D1-fg / D1-all (Table 10).
+        kw["obj_map"] = year == 2015 and kw["split"] != "test" and os.path.isdir(
+            os.path.join(args.root, "training", "obj_map"))
         return data.KITTIStereo(args.root, year=year, **kw), {**settings, "year": year, **kw}
     kw = {"split": args.split or P.MIDDLEBURY["split"], "resolution": args.resolution or P.MIDDLEBURY["resolution"],
           "nocc": bool(args.nocc)}
@@ -125,12 +141,25 @@ def make_dataset(args, progress: bool = True):
 
 def format_metrics(m: dict, mean: dict | None = None) -> str:
     keys = [("epe", "EPE (px)", "{:.3f}"), ("bad1", ">1px %", "{:.2f}"), ("bad2", ">2px %", "{:.2f}"),
-            ("bad3", ">3px %", "{:.2f}"), ("bad5", ">5px %", "{:.2f}"), ("d1", "D1 %", "{:.2f}")]
+            ("bad3", ">3px %", "{:.2f}"), ("bad4", ">4px %", "{:.2f}"), ("bad5", ">5px %", "{:.2f}"),
+            ("d1", "D1 %", "{:.2f}")]
     head = "| | " + " | ".join(t for _, t, _ in keys) + " |"
     sep = "|---|" + "|".join("---" for _ in keys) + "|"
     lines = [head, sep, f"| pooled over {m['count']} pixels | " + " | ".join(f.format(m[k]) for k, _, f in keys) + " |"]
     if mean is not None:
         lines.append(f"| mean over {mean['pairs']} pairs | " + " | ".join(f.format(mean[k]) for k, _, f in keys) + " |")
+    return "\n".join(lines)
+
+
+REGION_TITLES = {"bg": "background (obj_map 0)", "fg": "foreground (obj_map > 0)", "all": "all (obj_map)",
+                 "boundary": "near boundaries"}
+
+
+def format_regions(regions: dict) -> str:
+    lines = ["| region | pixels | EPE (px) | >3px % | D1 % |", "|---|---|---|---|---|"]
+    for name, m in regions.items():
+        lines.append(f"| {REGION_TITLES.get(name, name)} | {m['count']} | {m['epe']:.3f} | {m['bad3']:.2f} | "
+                     f"{m['d1']:.2f} |")
     return "\n".join(lines)
 
 
@@ -154,18 +183,42 @@ def run(args) -> int:
     except (FileNotFoundError, ValueError) as exc:
         raise SystemExit(f"evaluate: {exc}") from None
     settings = run_settings(args, data_settings, checkpoint, state["config"])
+    if args.dataset == "edges":
+        return _run_edges(args, model, dataset, settings)
+    settings["boundary_band"] = args.boundary_band
     try:
         result = evaluate_model(model, dataset, args.output, worst=args.worst,
                                 gt_range=tuple(args.gt_range) if args.gt_range else None, limit=args.limit,
                                 edge_thresholds=args.edge_thresholds, batch_size=args.batch_size,
-                                progress=not args.no_progress, settings=settings, keep_rows=False)
+                                progress=not args.no_progress, settings=settings, keep_rows=False,
+                                band=args.boundary_band)
     except (ValueError, RuntimeError, OSError) as exc:
         raise SystemExit(f"evaluate: {exc}") from None
     print(f"{args.dataset}: {result['count']} pairs")
     print(format_metrics(result["metrics"], result.get("per_image_mean")))
+    if "regions" in result:
+        print(format_regions(result["regions"]))
     if "edge_metrics" in result:
         em = result["edge_metrics"]
         print("edges: " + ", ".join(f"{k} {v:.3f}" for k, v in em.items() if isinstance(v, float)))
     print(f"wrote {args.output}/{METRICS_NAME} and {args.output}/{PER_IMAGE_NAME}"
           + (f" and {min(args.worst, result['count'])} picture sheet(s)" if args.worst else ""))
+    return 0
+
+
+def _run_edges(args, model, dataset, settings) -> int:
+    from ..evaluate import METRICS_NAME, PER_IMAGE_NAME, evaluate_edges
+
+    for option, given in (("--worst", args.worst), ("--gt-range", args.gt_range), ("--batch-size", args.batch_size > 1)):
+        if given:
+            raise SystemExit(f"evaluate: {option} applies to stereo datasets, not edges")
+    try:
+        result = evaluate_edges(model, dataset, args.output, edge_thresholds=args.edge_thresholds, limit=args.limit,
+                                progress=not args.no_progress, settings=settings)
+    except (ValueError, RuntimeError, OSError) as exc:
+        raise SystemExit(f"evaluate: {exc}") from None
+    em = result["edge_metrics"]
+    print(f"edges: {result['count']} images")
+    print("edges: " + ", ".join(f"{k} {v:.3f}" for k, v in em.items() if isinstance(v, float)))
+    print(f"wrote {args.output}/{METRICS_NAME} and {args.output}/{PER_IMAGE_NAME}")
     return 0
