@@ -13,6 +13,7 @@ Isa parse(const std::string& name, bool* ok) {
   if (name == "portable") return Isa::portable;
   if (name == "avx2") return Isa::avx2;
   if (name == "avx512") return Isa::avx512;
+  if (name == "neon") return Isa::neon;
   *ok = false;
   return Isa::portable;
 }
@@ -28,7 +29,11 @@ Isa detect() {
   }
   if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return Isa::avx2;
 #endif
-  // Other architectures have only the portable path so far.
+#if ES_ARCH_ARM
+  // Advanced SIMD (with double lanes, FMA and tbl) is architectural on AArch64.
+  return Isa::neon;
+#endif
+  // Other architectures have only the portable path.
   return Isa::portable;
 }
 
@@ -40,7 +45,7 @@ Isa initial() {
   Isa wanted = parse(env, &ok);
   // An unknown or unsupported request must not crash the import: fall back to the
   // best path (cpu_capability() then shows what runs).
-  if (!ok || static_cast<int>(wanted) > static_cast<int>(best)) return best;
+  if (!ok || !isa_supported(wanted)) return best;
   return wanted;
 }
 
@@ -56,12 +61,25 @@ Isa best_supported_isa() {
   return best;
 }
 
+bool isa_supported(Isa isa) {
+  const Isa best = best_supported_isa();
+  switch (isa) {
+    case Isa::portable: return true;
+    // The x86 paths are ordered: a CPU with avx512 runs avx2 as well.
+    case Isa::avx2:
+    case Isa::avx512: return ES_ARCH_X86 && int(isa) <= int(best);
+    case Isa::neon: return ES_ARCH_ARM && best == Isa::neon;
+  }
+  return false;
+}
+
 Isa active_isa() { return static_cast<Isa>(active().load(std::memory_order_relaxed)); }
 
 const char* isa_name(Isa isa) {
   switch (isa) {
     case Isa::avx512: return "avx512";
     case Isa::avx2: return "avx2";
+    case Isa::neon: return "neon";
     default: return "portable";
   }
 }
@@ -69,8 +87,8 @@ const char* isa_name(Isa isa) {
 std::string set_active_isa(const std::string& name) {
   bool ok = false;
   Isa wanted = parse(name, &ok);
-  ES_CHECK_VALUE(ok, "isa: expected one of 'portable', 'avx2', 'avx512', got '", name, "'");
-  ES_CHECK_VALUE(static_cast<int>(wanted) <= static_cast<int>(best_supported_isa()), "isa: '",
+  ES_CHECK_VALUE(ok, "isa: expected one of 'portable', 'avx2', 'avx512', 'neon', got '", name, "'");
+  ES_CHECK_VALUE(isa_supported(wanted), "isa: '",
                  name, "' is not supported by this CPU (best: '", isa_name(best_supported_isa()),
                  "')");
   return isa_name(static_cast<Isa>(active().exchange(static_cast<int>(wanted))));

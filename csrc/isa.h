@@ -1,6 +1,6 @@
 // Run-time choice of the SIMD path. Every op's kernels are compiled once per path
 // (csrc/simd/kernels_<isa>.cpp); the active path is the best one this CPU supports,
-// lowered by EDGESTEREO_OPS_ISA=portable|avx2|avx512 at load time or by
+// lowered by EDGESTEREO_OPS_ISA=portable|avx2|avx512|neon at load time or by
 // set_cpu_capability() at run time (tests use that to cover every path).
 //
 // Torch-free: the per-path kernel files include it.
@@ -15,24 +15,39 @@
 #define ES_ISA_PORTABLE 0
 #define ES_ISA_AVX2 1
 #define ES_ISA_AVX512 2
+#define ES_ISA_NEON 3
 
 // The paths this build compiles kernels for, each X(name) with Isa::name and
 // csrc/simd/<name>.h. Portable everywhere; the x86 paths (csrc/simd/kernels_avx2.cpp,
-// kernels_avx512.cpp) on x86-64 only: setup.py picks the kernel files per architecture.
+// kernels_avx512.cpp) on x86-64 only, neon (kernels_neon.cpp) on AArch64 only:
+// setup.py picks the kernel files per architecture.
 #if defined(__x86_64__) || defined(_M_X64)
 #define ES_ARCH_X86 1
+#define ES_ARCH_ARM 0
 #define ES_COMPILED_ISAS(X) X(portable) X(avx2) X(avx512)
+#elif defined(__aarch64__)
+#define ES_ARCH_X86 0
+#define ES_ARCH_ARM 1
+#define ES_COMPILED_ISAS(X) X(portable) X(neon)
 #else
 #define ES_ARCH_X86 0
+#define ES_ARCH_ARM 0
 #define ES_COMPILED_ISAS(X) X(portable)
 #endif
 
 namespace edgestereo {
 
-enum class Isa : int { portable = ES_ISA_PORTABLE, avx2 = ES_ISA_AVX2, avx512 = ES_ISA_AVX512 };
+enum class Isa : int {
+  portable = ES_ISA_PORTABLE,
+  avx2 = ES_ISA_AVX2,
+  avx512 = ES_ISA_AVX512,
+  neon = ES_ISA_NEON,
+};
 
 Isa best_supported_isa();
 Isa active_isa();
+// Whether this build has `isa` and this CPU runs it (portable: always).
+bool isa_supported(Isa isa);
 const char* isa_name(Isa isa);
 // Selects `name` (must be supported by this CPU); returns the previous path's name.
 std::string set_active_isa(const std::string& name);

@@ -27,6 +27,7 @@ __all__ = [
     "native_error",
     "cpu_capability",
     "best_cpu_capability",
+    "supported_cpu_capabilities",
     "set_cpu_capability",
     "force_cpu_capability",
     "output_cache_info",
@@ -123,8 +124,20 @@ def _native():
     return _ops
 
 
+# Every SIMD path of any build, and the paths a CPU whose best path is the key runs,
+# portable first (x86-64 builds have portable, avx2, avx512; AArch64 builds portable
+# and neon, NEON being part of every AArch64 CPU).
+CPU_CAPABILITIES = ("portable", "avx2", "avx512", "neon")
+_RUNS = {
+    "portable": ("portable",),
+    "avx2": ("portable", "avx2"),
+    "avx512": ("portable", "avx2", "avx512"),
+    "neon": ("portable", "neon"),
+}
+
+
 def cpu_capability() -> str:
-    """The SIMD path the CPU kernels run now: 'avx512', 'avx2' or 'portable'."""
+    """The SIMD path the CPU kernels run now: 'avx512', 'avx2', 'neon' or 'portable'."""
     return _native().cpu_capability()
 
 
@@ -133,10 +146,15 @@ def best_cpu_capability() -> str:
     return _native().best_cpu_capability()
 
 
+def supported_cpu_capabilities() -> list[str]:
+    """The SIMD paths this build and CPU can run, portable first, the best one last."""
+    return list(_RUNS[best_cpu_capability()])
+
+
 def set_cpu_capability(isa: str) -> str:
-    """Selects the SIMD path ('portable', 'avx2', 'avx512'; at most the best one this
-    CPU supports) for every op; returns the previous one. The environment variable
-    EDGESTEREO_OPS_ISA does the same at import time."""
+    """Selects the SIMD path ('portable', 'avx2', 'avx512' or 'neon'; one of
+    :func:`supported_cpu_capabilities`) for every op; returns the previous one. The
+    environment variable EDGESTEREO_OPS_ISA does the same at import time."""
     return _native().set_cpu_capability(isa)
 
 

@@ -26,17 +26,17 @@ TOLERANCES = {
 
 from edgestereo_ops.bench.timing import threads as num_threads  # noqa: E402,F401  (for the tests)
 
-_ISA_ORDER = ("portable", "avx2", "avx512")
+from edgestereo_ops._lib import CPU_CAPABILITIES  # noqa: E402  (every path of any build)
 
 
 def supported_isas() -> list[str]:
+    """The paths this build and CPU run, portable first."""
     import edgestereo_ops
 
-    best = edgestereo_ops.best_cpu_capability()
-    return list(_ISA_ORDER[: _ISA_ORDER.index(best) + 1])
+    return edgestereo_ops.supported_cpu_capabilities()
 
 
-@pytest.fixture(params=_ISA_ORDER)
+@pytest.fixture(params=CPU_CAPABILITIES)
 def isa(request):
     """Runs the test once per SIMD path (skipping paths this CPU lacks)."""
     import edgestereo_ops

@@ -184,9 +184,7 @@ def test_simd_paths_agree_with_portable():
     left, right = make_inputs(shape, torch.float32)
     with edgestereo_ops.force_cpu_capability("portable"):
         want = edgestereo_ops.correlation1d(left, right, *shape[4:])
-    for isa_name in ("avx2", "avx512"):
-        if isa_name not in __import__("conftest").supported_isas():
-            continue
+    for isa_name in __import__("conftest").supported_isas()[1:]:
         with edgestereo_ops.force_cpu_capability(isa_name):
             assert_close(edgestereo_ops.correlation1d(left, right, *shape[4:]), want)
 

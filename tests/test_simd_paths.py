@@ -3,6 +3,10 @@ another thread changes the path (each op looks its kernel table up once per call
 takes everything, scratch sizes included, from that one table)."""
 from __future__ import annotations
 
+import os
+import platform
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -11,6 +15,49 @@ import torch
 import edgestereo_ops as eo
 
 from conftest import num_threads, supported_isas
+
+# The paths of each architecture's build, portable first and the best one the CPU may
+# have last (NEON is part of every AArch64 CPU).
+_ARCH_PATHS = {"x86_64": ("portable", "avx2", "avx512"), "aarch64": ("portable", "neon")}
+
+
+def test_detected_path_belongs_to_this_architecture():
+    paths = supported_isas()
+    assert paths[0] == "portable"
+    assert paths[-1] == eo.best_cpu_capability()
+    arch = _ARCH_PATHS.get(platform.machine().lower())
+    if arch is not None:
+        assert tuple(paths) == arch[: len(paths)]
+    if platform.machine().lower() == "aarch64":
+        assert eo.best_cpu_capability() == "neon"
+    if not os.environ.get("EDGESTEREO_OPS_ISA"):
+        assert eo.cpu_capability() == eo.best_cpu_capability()
+
+
+def test_unsupported_or_unknown_path_is_refused():
+    previous = eo.cpu_capability()
+    for name in ("avx2", "avx512", "neon"):
+        if name in supported_isas():
+            continue
+        # A path of another architecture or one this CPU lacks: an error, not a crash.
+        with pytest.raises(ValueError, match=f"isa: '{name}' is not supported by this CPU"):
+            eo.set_cpu_capability(name)
+    with pytest.raises(ValueError, match="isa: expected one of 'portable', 'avx2', 'avx512', 'neon', got 'sse9'"):
+        eo.set_cpu_capability("sse9")
+    assert eo.cpu_capability() == previous
+
+
+def test_environment_selects_the_path_at_import():
+    code = "import edgestereo_ops as eo; print(eo.cpu_capability())"
+    for wanted, expect in (("portable", "portable"), ("sse9", eo.best_cpu_capability())):
+        env = dict(os.environ, EDGESTEREO_OPS_ISA=wanted)
+        try:
+            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                                 text=True, check=True).stdout.split()
+        except OSError as e:  # an emulated interpreter (tests/aarch64.sh) cannot exec itself
+            pytest.skip(f"cannot start {sys.executable}: {e}")
+        # An unknown request falls back to the best path instead of failing the import.
+        assert out[-1] == expect, out
 
 
 def _calls():

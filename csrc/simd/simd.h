@@ -57,6 +57,10 @@
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #pragma GCC diagnostic ignored "-Wuninitialized"
 #include "simd/avx512.h"
+#elif ES_ISA == ES_ISA_NEON
+#define ES_ISA_NS isa_neon
+#include <arm_neon.h>
+#include "simd/neon.h"
 #else
 #error "ES_ISA: no backend for this path"
 #endif

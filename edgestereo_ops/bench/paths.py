@@ -19,18 +19,15 @@ import time
 
 import torch
 
-from .._lib import best_cpu_capability, force_cpu_capability
+from .._lib import best_cpu_capability, force_cpu_capability, supported_cpu_capabilities
 from ..correlation import correlation1d
 from ..smoothness import edge_aware_smoothness
 from ..warp import disparity_warp
 from . import correlation, smoothness, warp
 
-ORDER = ("portable", "avx2", "avx512")
-
-
 def paths() -> list[str]:
     """The SIMD paths this CPU can run, portable first."""
-    return list(ORDER[: ORDER.index(best_cpu_capability()) + 1])
+    return supported_cpu_capabilities()
 
 
 def default_path() -> str:
