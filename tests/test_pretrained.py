@@ -10,7 +10,7 @@ from edgestereo import pretrained
 from edgestereo.cli import main
 from edgestereo.data import LayeredStereo, write_image
 from edgestereo.metrics import DisparityMetrics
-from edgestereo.model import SMALL
+from edgestereo.model import SMALL, full_config
 
 
 def test_shipped_checkpoint_is_small_and_described():
@@ -25,7 +25,7 @@ def test_shipped_checkpoint_is_small_and_described():
 def test_load_model_defaults_to_the_shipped_weights():
     model = edgestereo.load_model()
     assert not model.training
-    assert {k: v for k, v in model.config.items()} == {**SMALL, "blocks": tuple(SMALL["blocks"])}
+    assert dict(model.config) == full_config(SMALL)  # the preset, the later arguments at their defaults
     ds = LayeredStereo(4, 128, 256, seed=123)  # the training scenes' size; neither their seed nor the val one
     ours, zero = DisparityMetrics(), DisparityMetrics()
     with torch.no_grad():
