@@ -2,7 +2,7 @@
 import torch
 
 from edgestereo.config import load_config, model_config
-from edgestereo.model import SMALL, EdgeStereo, count_parameters, small_config
+from edgestereo.model import SMALL, EdgeStereo, count_parameters, full_config, small_config
 from edgestereo.model.__main__ import parameter_report
 from edgestereo.train import build_dataset
 
@@ -27,7 +27,7 @@ def test_small_model_runs_at_odd_sizes():
 
 def test_small_layered_config_builds():
     cfg = load_config("small_layered")
-    assert model_config(cfg) == {**SMALL, "blocks": list(SMALL["blocks"])}
+    assert model_config(cfg) == {**full_config(SMALL), "blocks": list(SMALL["blocks"])}
     for s in (1, 2, 3):  # iteration-based: no wall-clock caps
         assert cfg[f"stage{s}"]["max_seconds"] is None and cfg[f"stage{s}"]["iterations"] > 0
     ds = build_dataset({**cfg["data"]["val"], "textures": "procedural"}, "data.val")

@@ -48,6 +48,9 @@ stage1:
   iterations: 100
   batch_size: 4                   # [ours] batch 4 (the paper: 16): twice the iterations for the same compute
   lr: 0.01
+  schedule: poly                  # [ours] the paper's step schedule (x0.1 every 10K) is for 40K iterations
+  crop: null                      # [ours] data.crop: the whole scene (the paper's 513 x 513 is for its photographs)
+  photometric: true               # [ours] colour shift and contrast as in stages 2-3 (the paper's stage 1 has none)
 stage2:
   iterations: 550
   batch_size: 4                   # [ours] as stage 1
@@ -67,6 +70,7 @@ stage3:
   freeze_stem: false              # [ours]
 
 train:
+  micro_batches: 1                # [ours] the whole batch of 4 at once
   log_every: 50
   checkpoint_every: 200
   zero_init_residual: true        # [ours] each residual step starts as the identity

@@ -4,7 +4,7 @@ Every dataset yields the sample dicts described in :mod:`edgestereo.data.base`.
 """
 from .augment import AugmentedDataset, StereoAugment
 from .base import FileStereoDataset, StereoRecord
-from .edges import EdgeDataset
+from .edges import EdgeDataset, EdgeMix, EdgeVariants, MulticueEdges, PascalContextEdges
 from .layered import LayeredStereo, make_layered_scene
 from .kitti import KITTI2012_VAL_INDICES, KITTIStereo
 from .middlebury import Middlebury, read_middlebury_disparity
@@ -29,6 +29,10 @@ __all__ = [
     "FileStereoDataset",
     "StereoRecord",
     "EdgeDataset",
+    "EdgeMix",
+    "EdgeVariants",
+    "MulticueEdges",
+    "PascalContextEdges",
     "KITTI2012_VAL_INDICES",
     "KITTIStereo",
     "LayeredStereo",

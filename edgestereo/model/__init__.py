@@ -6,7 +6,8 @@ demo's preset, ``EdgeStereo.small()`` for the shipped weights' one. The design c
 :mod:`edgestereo.model.edgestereo`; ``python -m edgestereo.model --params`` prints the
 parameter count.
 """
-from .edgestereo import PRESETS, PYRAMIDS, SMALL, TINY, EdgeStereo, count_parameters, preset_config, small_config, tiny_config
+from .edgestereo import (PRESETS, PYRAMIDS, SMALL, TINY, EdgeStereo, count_parameters, full_config, preset_config,
+                         small_config, tiny_config)
 
-__all__ = ["EdgeStereo", "PRESETS", "PYRAMIDS", "SMALL", "TINY", "count_parameters", "preset_config", "small_config",
-           "tiny_config"]
+__all__ = ["EdgeStereo", "PRESETS", "PYRAMIDS", "SMALL", "TINY", "count_parameters", "full_config", "preset_config",
+           "small_config", "tiny_config"]
