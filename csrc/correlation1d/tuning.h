@@ -38,7 +38,8 @@ struct Tuning<::edgestereo::Isa::avx2> {
   // against 33.2 ms plain, but the main forward (D = 97, 128 channels: long tiles
   // between the halves; a 51 MB volume against a 32 MB L3) 57.9 ms streamed
   // against 66.3 ms plain. So: the forward volume streamed from 64 planes, the
-  // gradients plainly stored (see the README's per-path table for the effect).
+  // gradients plainly stored (measured per path by `python -m edgestereo_ops.bench --only paths`;
+  // the README's per-path table).
   static constexpr int64_t stream_bytes = int64_t(16) << 20;
   static constexpr int64_t stream_fwd_min_planes = 64;
   static constexpr bool stream_bwd = false;
