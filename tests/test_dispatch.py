@@ -78,8 +78,9 @@ def test_opcheck(name, dtype, requires_grad, isa):
     with torch.no_grad():
         grad = torch.randn_like(_outputs(forward(*case.op_args))[0])
     backward = getattr(torch.ops.edgestereo_ops, op.backward).default
-    # The backward ops have no autograd formula of their own (no double backward yet):
-    # with inputs that require grad, everything but the autograd checks.
+    # With inputs that require grad, the backward ops get the schema and fake-tensor checks
+    # only: their own autograd (double backward) is checked by gradgradcheck against the
+    # reference in tests/test_double_backward.py.
     kwargs = {} if not requires_grad else {"test_utils": ("test_schema", "test_faketensor")}
     for need in ((True, True), (True, False), (False, True)):
         torch.library.opcheck(backward, case.backward_args(grad, *need), **kwargs)
