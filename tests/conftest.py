@@ -80,6 +80,17 @@ def layouts(t: torch.Tensor, layout: str) -> torch.Tensor:
     raise ValueError(layout)
 
 
+@pytest.fixture(scope="module")
+def one_thread():
+    """One torch thread for a module (``pytestmark = pytest.mark.usefixtures("one_thread")``):
+    tests that check numbers, not speed, stay fast on a busy machine (two OpenMP threads on
+    cores other jobs are using spend most of their time waiting)."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 @pytest.fixture(scope="session")
 def tiny_checkpoint(tmp_path_factory):
     """An untrained tiny-preset checkpoint (max_disp 8, seed 0): for the API, predict and

@@ -16,12 +16,7 @@ from edgestereo.model.layers import scaled
 from edgestereo.model.imagenet import PretrainedError, detect_layout, load_resnet50
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _bn(state, name, c, g):

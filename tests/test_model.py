@@ -20,14 +20,7 @@ from edgestereo.model.layers import Add, Concat, ConvBlock, DeconvBlock, upsampl
 
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """These tests check numbers, not speed: one thread keeps them fast on a busy machine
-    (two OpenMP threads on cores other jobs are using spend most of their time waiting)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 H, W = 64, 96  # the Table 1 input: a multiple of 8 (no padding), not square

@@ -22,12 +22,7 @@ def native_loaded():
 TOL = TOLERANCES["model"]  # relative to the largest magnitude of each compared tensor
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def _close(name, got, want, tol):

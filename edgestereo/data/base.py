@@ -46,6 +46,12 @@ def require_dir(path, what: str) -> str:
     return path
 
 
+def check_index(index: int, length: int) -> None:
+    """``IndexError`` unless ``index`` is a valid (possibly negative) index of ``length`` items."""
+    if not -length <= index < length:
+        raise IndexError(f"index: expected 0 <= index < {length}, got {index}")
+
+
 def require_files(paths) -> None:
     """Raise ``FileNotFoundError`` naming the first path that is not a file."""
     for p in paths:
@@ -98,8 +104,7 @@ class FileStereoDataset(Dataset):
         return np.where(valid, disp, 0.0).astype(np.float32), valid
 
     def __getitem__(self, index: int) -> dict:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"index: expected 0 <= index < {len(self)}, got {index}")
+        check_index(index, len(self))
         r = self.records[index]
         left, right = read_image(r.left), read_image(r.right)
         if left.shape != right.shape:

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch.utils.data import ConcatDataset, Dataset
 
-from .base import image_to_tensor, map_to_tensor, require_dir, require_files
+from .base import check_index, image_to_tensor, map_to_tensor, require_dir, require_files
 from .png import read_edge_map, read_image
 
 __all__ = ["EdgeDataset", "MulticueEdges", "PascalContextEdges", "EdgeVariants", "EdgeMix"]
@@ -74,8 +74,7 @@ class EdgeDataset(Dataset):
         return len(self.pairs)
 
     def __getitem__(self, index: int) -> dict:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"index: expected 0 <= index < {len(self)}, got {index}")
+        check_index(index, len(self))
         image_path, edge_path = self.pairs[index]
         image = read_image(image_path)
         sample = {"image": image_to_tensor(image), "name": os.path.relpath(image_path, self.root)}
@@ -134,8 +133,7 @@ class MulticueEdges(Dataset):
         return len(self.items)
 
     def __getitem__(self, index: int) -> dict:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"index: expected 0 <= index < {len(self)}, got {index}")
+        check_index(index, len(self))
         image, maps, name = self.items[index]
         marks = [read_edge_map(m) > 0 for m in maps]
         if any(m.shape != marks[0].shape for m in marks):
@@ -176,8 +174,7 @@ class PascalContextEdges(Dataset):
         return len(self.pairs)
 
     def __getitem__(self, index: int) -> dict:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"index: expected 0 <= index < {len(self)}, got {index}")
+        check_index(index, len(self))
         image, edge, name = self.pairs[index]
         return _edge_sample(image, read_edge_map(edge), name)
 
@@ -202,8 +199,7 @@ class EdgeVariants(Dataset):
         return len(self.dataset) * len(self.variants)
 
     def __getitem__(self, index: int) -> dict:
-        if not -len(self) <= index < len(self):
-            raise IndexError(f"index: expected 0 <= index < {len(self)}, got {index}")
+        check_index(index, len(self))
         base, v = divmod(index % len(self), len(self.variants))
         angle, flip = self.variants[v]
         sample = dict(self.dataset[base])

@@ -31,11 +31,10 @@ views and ``dy``.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from .synthetic import SyntheticStereo, _edges, _visible_in_right
+from .synthetic import PlanarLayer, SyntheticStereo, _edges, _visible_in_right, render
 from .textures import SOURCES, Texture, texture_bank
 
 __all__ = ["make_layered_scene", "LayeredStereo", "photometric", "SHAPES"]
@@ -43,34 +42,11 @@ __all__ = ["make_layered_scene", "LayeredStereo", "photometric", "SHAPES"]
 SHAPES = ("polygon", "ellipse", "blob")
 
 
-@dataclass
-class _Layer:
-    d0: float
-    gx: float
-    gy: float
-    cx: float
-    cy: float
-    texture: Texture
-    shape: str = "background"
-    rx: float = 0.0
-    ry: float = 0.0
-    angle: float = 0.0
-    params: list = field(default_factory=list)  # blob: [(k, amplitude, phase)]; polygon: vertex (angle, radius)
-    extent: float = 0.0  # radius of a disc around (cx, cy) that contains the shape
+class _Layer(PlanarLayer):
+    """Polygons, ellipses and blobs. ``params``: blob ``[(k, amplitude, phase)]`` radial
+    harmonics; polygon vertices ``[(angle, radius)]``."""
 
-    def disparity(self, u, v):
-        return self.d0 + self.gx * (u - self.cx) + self.gy * (v - self.cy)
-
-    def left_coordinate(self, xr, v):
-        """The left coordinate u of the surface point the right pixel xr (at row v) sees."""
-        return (xr + self.d0 - self.gx * self.cx + self.gy * (v - self.cy)) / (1.0 - self.gx)
-
-    def inside(self, u, v) -> np.ndarray:
-        if self.shape == "background":
-            return np.ones(np.broadcast(u, v).shape, bool)
-        c, s = np.cos(self.angle), np.sin(self.angle)
-        du, dv = u - self.cx, v - self.cy
-        pu, pv = (c * du + s * dv) / self.rx, (-s * du + c * dv) / self.ry
+    def _inside_shape(self, pu, pv) -> np.ndarray:
         r2 = pu * pu + pv * pv
         if self.shape == "ellipse":
             return r2 <= 1.0
@@ -146,46 +122,11 @@ def _make_layers(rng, height, width, num_objects, disparity_range, slant_prob, m
     return layers
 
 
-def _window(layer: _Layer, height: int, width: int, view: str, dy: float):
-    """Row and column slices of the image that can show ``layer`` in ``view``."""
-    if layer.shape == "background":
-        return slice(0, height), slice(0, width)
-    e = layer.extent
-    u_lo, u_hi, v_lo, v_hi = layer.cx - e, layer.cx + e, layer.cy - e, layer.cy + e
-    if view == "right":  # x = u - d(u, v), rows y = v - dy
-        corners = [layer.disparity(u, v) for u in (u_lo, u_hi) for v in (v_lo, v_hi)]
-        u_lo, u_hi = u_lo - max(corners), u_hi - min(corners)
-        v_lo, v_hi = v_lo - dy - 1, v_hi - dy + 1
-    rows = slice(max(int(np.floor(v_lo)), 0), min(int(np.ceil(v_hi)) + 1, height))
-    cols = slice(max(int(np.floor(u_lo)), 0), min(int(np.ceil(u_hi)) + 1, width))
-    return rows, cols
-
-
 def _render(layers, height: int, width: int, view: str, dy: float = 0.0):
-    """Z-buffer render of one view: (image [H, W, 3], disparity [H, W], layer ids [H, W])."""
-    zbuf = np.full((height, width), -np.inf)
-    ids = np.full((height, width), -1, np.int16)
-    ucoord = np.zeros((height, width))
-    shift = 0.0 if view == "left" else dy
-    for k, layer in enumerate(layers):
-        rows, cols = _window(layer, height, width, view, dy)
-        if rows.start >= rows.stop or cols.start >= cols.stop:
-            continue
-        v = np.arange(rows.start, rows.stop, dtype=np.float64)[:, None] + shift
-        x = np.arange(cols.start, cols.stop, dtype=np.float64)[None, :]
-        u = np.broadcast_to(x, (v.shape[0], x.shape[1])) if view == "left" else layer.left_coordinate(x, v)
-        d = layer.disparity(u, v)
-        nearer = layer.inside(u, v) & (d > zbuf[rows, cols])
-        zbuf[rows, cols] = np.where(nearer, d, zbuf[rows, cols])
-        ids[rows, cols] = np.where(nearer, k, ids[rows, cols])
-        ucoord[rows, cols] = np.where(nearer, u, ucoord[rows, cols])
-    image = np.empty((height, width, 3), np.float32)
-    vcoord = np.broadcast_to(np.arange(height, dtype=np.float64)[:, None] + shift, (height, width))
-    for k, layer in enumerate(layers):
-        m = ids == k
-        if m.any():
-            image[m] = layer.texture(ucoord[m], vcoord[m])
-    return np.clip(image, 0.0, 1.0), zbuf.astype(np.float32), ids
+    """:func:`edgestereo.data.synthetic.render`, clipped to [0, 1] (the texture bank's crops
+    are colour-mixed)."""
+    image, disparity, ids = render(layers, height, width, view, dy)
+    return np.clip(image, 0.0, 1.0), disparity, ids
 
 
 def _blur(image: np.ndarray, sigma: float) -> np.ndarray:

@@ -103,18 +103,22 @@ def _texture(rng: np.random.Generator, u_range, v_range) -> _Texture:
 
 
 @dataclass
-class _Layer:
+class PlanarLayer:
+    """A planar surface ``d(u, v) = d0 + gx (u - cx) + gy (v - cy)`` seen in the left view at
+    ``(u, v)``, cut out by a shape rotated by ``angle`` with semi-axes ``rx``, ``ry``
+    (``shape="background"``: the whole image). Subclasses say which shapes they draw
+    (:meth:`_inside_shape`); the layered generator (:mod:`edgestereo.data.layered`) uses it too."""
     d0: float
     gx: float
     gy: float
     cx: float
     cy: float
-    texture: _Texture
+    texture: object
     shape: str = "background"
     rx: float = 0.0
     ry: float = 0.0
     angle: float = 0.0
-    harmonics: list = field(default_factory=list)  # [(k, amplitude, phase)] for blobs
+    params: list = field(default_factory=list)  # per-shape parameters (see the subclass)
     extent: float = 0.0  # radius of a disc around (cx, cy) that contains the shape
 
     def disparity(self, u, v):
@@ -129,14 +133,23 @@ class _Layer:
             return np.ones(np.broadcast(u, v).shape, bool)
         c, s = np.cos(self.angle), np.sin(self.angle)
         du, dv = u - self.cx, v - self.cy
-        pu, pv = (c * du + s * dv) / self.rx, (-s * du + c * dv) / self.ry
+        return self._inside_shape((c * du + s * dv) / self.rx, (-s * du + c * dv) / self.ry)
+
+    def _inside_shape(self, pu, pv) -> np.ndarray:
+        raise NotImplementedError
+
+
+class _Layer(PlanarLayer):
+    """Rectangles, ellipses and blobs (``params``: ``[(k, amplitude, phase)]`` radial harmonics)."""
+
+    def _inside_shape(self, pu, pv) -> np.ndarray:
         if self.shape == "rectangle":
             return (np.abs(pu) <= 1.0) & (np.abs(pv) <= 1.0)
         r2 = pu * pu + pv * pv
         if self.shape == "ellipse":
             return r2 <= 1.0
         phi = np.arctan2(pv, pu)
-        radius = 1.0 + sum(a * np.cos(k * phi + p) for k, a, p in self.harmonics)
+        radius = 1.0 + sum(a * np.cos(k * phi + p) for k, a, p in self.params)
         return r2 <= radius * radius
 
 
@@ -193,8 +206,9 @@ def _make_layers(rng, height, width, num_objects, disparity_range, slant_prob, m
     return layers
 
 
-def _window(layer: _Layer, height: int, width: int, view: str):
-    """Row and column slices of the image that can show ``layer`` in ``view``."""
+def _window(layer: PlanarLayer, height: int, width: int, view: str, dy: float = 0.0):
+    """Row and column slices of the image that can show ``layer`` in ``view`` (the right view's
+    rows are ``v - dy``)."""
     if layer.shape == "background":
         return slice(0, height), slice(0, width)
     e = layer.extent
@@ -202,21 +216,24 @@ def _window(layer: _Layer, height: int, width: int, view: str):
     if view == "right":  # x = u - d(u, v): shift by the extreme disparities over the box
         corners = [layer.disparity(u, v) for u in (u_lo, u_hi) for v in (v_lo, v_hi)]
         u_lo, u_hi = u_lo - max(corners), u_hi - min(corners)
+        v_lo, v_hi = v_lo - dy - 1, v_hi - dy + 1
     rows = slice(max(int(np.floor(v_lo)), 0), min(int(np.ceil(v_hi)) + 1, height))
     cols = slice(max(int(np.floor(u_lo)), 0), min(int(np.ceil(u_hi)) + 1, width))
     return rows, cols
 
 
-def _render(layers, height: int, width: int, view: str):
-    """Z-buffer render of one view: (image [H, W, 3], disparity [H, W], layer ids [H, W])."""
+def render(layers, height: int, width: int, view: str, dy: float = 0.0):
+    """Z-buffer render of one view of :class:`PlanarLayer` s: (image [H, W, 3], disparity
+    [H, W], layer ids [H, W]); the right view's rows are offset by ``dy`` px."""
     zbuf = np.full((height, width), -np.inf)
     ids = np.full((height, width), -1, np.int16)
     ucoord = np.zeros((height, width))
+    shift = 0.0 if view == "left" else dy
     for k, layer in enumerate(layers):
-        rows, cols = _window(layer, height, width, view)
+        rows, cols = _window(layer, height, width, view, dy)
         if rows.start >= rows.stop or cols.start >= cols.stop:
             continue
-        v = np.arange(rows.start, rows.stop, dtype=np.float64)[:, None]
+        v = np.arange(rows.start, rows.stop, dtype=np.float64)[:, None] + shift
         x = np.arange(cols.start, cols.stop, dtype=np.float64)[None, :]
         u = np.broadcast_to(x, (v.shape[0], x.shape[1])) if view == "left" else layer.left_coordinate(x, v)
         d = layer.disparity(u, v)
@@ -225,7 +242,7 @@ def _render(layers, height: int, width: int, view: str):
         ids[rows, cols] = np.where(nearer, k, ids[rows, cols])
         ucoord[rows, cols] = np.where(nearer, u, ucoord[rows, cols])
     image = np.empty((height, width, 3), np.float32)
-    vcoord = np.broadcast_to(np.arange(height, dtype=np.float64)[:, None], (height, width))
+    vcoord = np.broadcast_to(np.arange(height, dtype=np.float64)[:, None] + shift, (height, width))
     for k, layer in enumerate(layers):
         m = ids == k
         if m.any():
@@ -294,8 +311,8 @@ def make_scene(
     layers = _make_layers(
         rng, int(height), int(width), (int(lo), int(hi)), disparity_range, slant_prob, max_slope, integer_disparity
     )
-    left, disparity, ids = _render(layers, height, width, "left")
-    right, disparity_right, right_ids = _render(layers, height, width, "right")
+    left, disparity, ids = render(layers, height, width, "left")
+    right, disparity_right, right_ids = render(layers, height, width, "right")
     return {
         "left": left,
         "right": right,
