@@ -11,6 +11,8 @@
 #include <sstream>
 #include <string>
 
+#include "half.h"
+
 namespace edgestereo {
 
 using torch::stable::Tensor;
@@ -64,9 +66,11 @@ inline void check_float_tensor(const Tensor& t, const char* name, int64_t ndim,
                                const char* layout) {
   ES_CHECK_VALUE(t.dim() == ndim, name, ": expected a ", ndim, "-D tensor ", layout,
                  ", got shape ", sizes_of(t));
+  // The kernels' storage types (bfloat16 / float16 are computed in float32).
   const ScalarType st = t.scalar_type();
-  ES_CHECK_TYPE(st == ScalarType::Float || st == ScalarType::Double, name,
-                ": expected dtype float32 or float64, got ", st);
+  ES_CHECK_TYPE(st == ScalarType::Float || st == ScalarType::Double ||
+                    st == ScalarType::BFloat16 || st == ScalarType::Half,
+                name, ": expected dtype float32, float64, bfloat16 or float16, got ", st);
   ES_CHECK_VALUE(t.is_cpu(), name, ": expected a CPU tensor, got device ",
                  device_name(t.device()));
 }
@@ -81,6 +85,27 @@ inline void check_like(const Tensor& ref, const char* ref_name, const Tensor& t,
     ES_CHECK_VALUE(same_sizes(t, ref), name, ": expected the shape of ", ref_name, " ",
                    sizes_of(ref), ", got ", sizes_of(t));
   }
+}
+
+// Calls f(S{}) for the storage type S of a tensor of `dtype` (float, double, bf16, fp16;
+// csrc/half.h), which check_float_tensor has admitted.
+template <class Fn>
+void with_storage(ScalarType dtype, Fn&& f) {
+  switch (dtype) {
+    case ScalarType::Float: f(float{}); break;
+    case ScalarType::Double: f(double{}); break;
+    case ScalarType::BFloat16: f(bf16{}); break;
+    default: f(fp16{}); break;  // Half
+  }
+}
+// A tensor's data as its storage type.
+template <class S>
+const S* in_ptr(const Tensor& t) {
+  return static_cast<const S*>(t.data_ptr());
+}
+template <class S>
+S* out_ptr(const Tensor& t) {
+  return static_cast<S*>(t.data_ptr());
 }
 
 }  // namespace edgestereo

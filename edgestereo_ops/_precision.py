@@ -1,5 +1,5 @@
-"""The floating dtypes of the ops, in one place: which ones the native kernels take, how
-the half types run until they do, and what the ops do under ``torch.autocast("cpu")``.
+"""The floating dtypes of the ops, in one place: which ones the native kernels take and
+what the ops do under ``torch.autocast("cpu")``.
 
 Every op takes float32, float64, bfloat16 and float16. The rounding contract of the half
 types (the references, :mod:`edgestereo_ops.reference`, implement it; the native path
@@ -9,21 +9,18 @@ rounded once, to nearest even, to the inputs' dtype (float16 overflows to inf be
 65504, as any float16 result does).
 
 :data:`NATIVE_DTYPES` lists, per op, the dtypes its C++ entry points accept (its fake
-kernels accept exactly these too). A half input of an op whose kernels do not take it
-runs the float32 kernel on the converted inputs and rounds the results: the same
-contract, at float32 speed. When the kernel track's bfloat16/float16 kernels of an op
-land, adding the types to its entry here is the one change: the public function then
-calls the kernel in the half type, the fake kernels accept it, autocast runs the op in
-bfloat16 (below), and the tests that read this table run the kernels on every path.
+kernels accept exactly these too): all four for every op. The kernels keep the contract
+in the half types themselves (csrc/simd/convert.h): they load half values into float32
+registers (exactly), compute as the float32 kernel does, and round each stored element
+once to nearest even, so a half result is bitwise the float32 kernel's result on the
+converted inputs, rounded (tests/test_half.py holds them to that on every path).
 
 Autocast: ``torch.autocast("cpu")`` casts the op's float32/bfloat16/float16 inputs
 (never float64) to :func:`autocast_dtype`, the op then runs outside autocast, and its
-outputs have that dtype. That is float32 for every op now: no op is handed a dtype its
-kernels reject, and a half activation (from an autocast convolution) is computed in
-float32, as CPU autocast does for its float32-list ops. Correlation and warping switch to
-bfloat16 (CPU autocast's default dtype; a float16 autocast region then also gets
-bfloat16) once their kernels take it; the smoothness loss stays float32 under autocast, as
-torch's own losses (l1_loss, mse_loss) do.
+outputs have that dtype. Correlation and warping run in bfloat16 (CPU autocast's default
+dtype; a float16 autocast region also gets bfloat16): the memory-bound feature ops, where
+half the bytes is up to half the time. The smoothness loss stays float32 under autocast,
+as torch's own losses (l1_loss, mse_loss) do.
 """
 from __future__ import annotations
 
@@ -35,9 +32,9 @@ DTYPES = FLOAT_DTYPES + HALF_DTYPES  # what the public functions and the referen
 
 # The dtypes each op's native kernels take. Held to the C++ checks by tests/test_checks.py.
 NATIVE_DTYPES: dict[str, tuple[torch.dtype, ...]] = {
-    "correlation1d": FLOAT_DTYPES,
-    "disparity_warp": FLOAT_DTYPES,
-    "edge_aware_smoothness": FLOAT_DTYPES,
+    "correlation1d": DTYPES,
+    "disparity_warp": DTYPES,
+    "edge_aware_smoothness": DTYPES,
 }
 
 # The ops that run in bfloat16 under autocast once their kernels take it (the others, in
@@ -47,7 +44,8 @@ LOWER_PRECISION_UNDER_AUTOCAST = frozenset({"correlation1d", "disparity_warp"})
 
 def kernel_dtype(op: str, dtype: torch.dtype) -> torch.dtype:
     """The dtype the native kernel of ``op`` runs for inputs of ``dtype``: ``dtype`` where
-    the kernels take it, else float32 (the half types, converted)."""
+    the kernels take it, else float32 (the half types, converted). Every op's kernels take
+    every dtype of :data:`DTYPES` now; kept for an op added with fewer."""
     return dtype if dtype in NATIVE_DTYPES[op] else torch.float32
 
 

@@ -14,7 +14,7 @@ from ._checks import (
     num_displacements,
 )
 from ._module import OpModule
-from ._precision import autocast_inputs, kernel_dtype
+from ._precision import autocast_inputs
 from ._lib import _ops, native_runs, register_autocast, register_autograd, register_fake
 
 __all__ = ["correlation1d", "Correlation1d"]
@@ -55,9 +55,11 @@ def correlation1d(
         left: ``Tensor[B, C, H, W]``, float32, float64, bfloat16 or float16. Half types:
             computed and accumulated in float32 (the inputs converted exactly), each
             output and gradient element rounded once to nearest even to the inputs'
-            dtype; for now the native path converts to float32 around the float32
-            kernel (:mod:`edgestereo_ops._precision`). Under ``torch.autocast("cpu")``
-            float32/half inputs run in float32 and the output is float32.
+            dtype (the native kernels load half values into float32 registers and
+            round each result once on store, so they agree with the reference to the
+            float32 kernel's own tolerance). Under ``torch.autocast("cpu")``
+            float32/half inputs run in bfloat16 and the output is bfloat16
+            (:mod:`edgestereo_ops._precision`).
         right: ``Tensor[B, C, H, W]``, same shape, dtype and device as ``left``.
         max_disp: the largest displacement (inclusive).
         min_disp: the smallest displacement (may be negative).
@@ -78,13 +80,8 @@ def correlation1d(
     if not native_runs(left):
         return reference.correlation1d(left, right, max_disp, min_disp, stride, groups)
     check_no_forward_ad("correlation1d", left, right)
-    dtype = left.dtype
-    kernel = kernel_dtype("correlation1d", dtype)
-    if kernel is not dtype:  # a half type the kernels do not take yet: float32, rounded once
-        left, right = left.to(kernel), right.to(kernel)
     out = _ops.correlation1d(left, right, max_disp, min_disp, stride, groups)
-    out = out.squeeze(1) if groups == 1 else out
-    return out if kernel is dtype else out.to(dtype)
+    return out.squeeze(1) if groups == 1 else out
 
 
 class Correlation1d(OpModule):

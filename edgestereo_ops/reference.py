@@ -10,7 +10,8 @@ Half precision (bfloat16, float16): the inputs are converted (exactly) to float3
 op runs in float32 (float32 accumulation), and each element of the output, and through
 autograd of each gradient, is rounded once, to nearest even, to the inputs' dtype: the
 rounding contract of :mod:`edgestereo_ops._precision`, which the native path keeps. Under
-``torch.autocast("cpu")`` the inputs are first cast as that module says (float32 now).
+``torch.autocast("cpu")`` the inputs are first cast as that module says (bfloat16 for
+correlation and warping, float32 for the smoothness loss).
 """
 from __future__ import annotations
 
@@ -39,7 +40,8 @@ def correlation1d(
     left, right = autocast_inputs("correlation1d", (left, right))
     check_correlation_args(left, right, max_disp, min_disp, stride, groups)
     if left.dtype in HALF_DTYPES:
-        return _rounded(correlation1d(left.float(), right.float(), max_disp, min_disp, stride, groups), left.dtype)
+        with _no_autocast():
+            return _rounded(correlation1d(left.float(), right.float(), max_disp, min_disp, stride, groups), left.dtype)
     b, c, h, w = left.shape
     lg = left.reshape(b, groups, c // groups, h, w)
     rg = right.reshape(b, groups, c // groups, h, w)
@@ -66,7 +68,8 @@ def disparity_warp(
     features, disparity = autocast_inputs("disparity_warp", (features, disparity))
     disparity = check_warp_args(features, disparity, padding_mode)
     if features.dtype in HALF_DTYPES:
-        result = disparity_warp(features.float(), disparity.float(), padding_mode, return_mask)
+        with _no_autocast():
+            result = disparity_warp(features.float(), disparity.float(), padding_mode, return_mask)
         return _rounded(result, features.dtype)
     b, c, h, w = features.shape
     x = torch.arange(w, dtype=features.dtype, device=features.device).view(1, 1, 1, w)
@@ -109,7 +112,8 @@ def edge_aware_smoothness(
     disparity, edge = autocast_inputs("edge_aware_smoothness", (disparity, edge))
     check_smoothness_args(disparity, edge, beta, mask, reduction)
     if disparity.dtype in HALF_DTYPES:
-        return _rounded(edge_aware_smoothness(disparity.float(), edge.float(), beta, mask, reduction), disparity.dtype)
+        with _no_autocast():
+            return _rounded(edge_aware_smoothness(disparity.float(), edge.float(), beta, mask, reduction), disparity.dtype)
     ddx = disparity[..., :, 1:] - disparity[..., :, :-1]
     dex = edge[..., :, 1:] - edge[..., :, :-1]
     ddy = disparity[..., 1:, :] - disparity[..., :-1, :]
@@ -141,6 +145,12 @@ def edge_aware_smoothness(
         # An all-invalid mask gives 0, not 0/0.
         return total / n.clamp(min=1).to(total.dtype)
     return total / max(n, 1)
+
+
+def _no_autocast():
+    """The float32 computation of a half input runs as float32, also inside an autocast
+    region (which would cast its inputs back to the op's autocast dtype)."""
+    return torch.autocast("cpu", enabled=False)
 
 
 def _rounded(result, dtype):

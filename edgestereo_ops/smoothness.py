@@ -13,7 +13,7 @@ from ._checks import (
     check_smoothness_backward_args,
 )
 from ._module import OpModule
-from ._precision import autocast_inputs, kernel_dtype
+from ._precision import autocast_inputs
 from ._lib import (
     _ops,
     native_available,
@@ -58,10 +58,11 @@ def edge_aware_smoothness(
     Args:
         disparity: ``Tensor[B, 1, H, W]``, float32, float64, bfloat16 or float16. Half
             types: computed in float32 (the inputs converted exactly), the loss and
-            each gradient element rounded once to nearest even to the inputs' dtype; for
-            now the native path converts to float32 around the float32 kernel
-            (:mod:`edgestereo_ops._precision`). Under ``torch.autocast("cpu")``
-            float32/half inputs run in float32 and the loss is float32.
+            each gradient element rounded once to nearest even to the inputs' dtype (the
+            native kernels load half values into float32 registers and round each
+            result once on store: bitwise the float32 kernel's result on the converted
+            inputs, rounded). Under ``torch.autocast("cpu")`` float32/half inputs run
+            in float32 and the loss is float32 (:mod:`edgestereo_ops._precision`).
         edge: ``Tensor[B, 1, H, W]`` (the edge map E), same shape, dtype and device.
         beta: edge sensitivity, >= 0.
         mask: optional bool or floating ``Tensor[B, 1, H, W]``; a pixel is valid
@@ -88,12 +89,7 @@ def edge_aware_smoothness(
     if not native_runs(disparity):
         return reference.edge_aware_smoothness(disparity, edge, beta, mask, reduction)
     check_no_forward_ad("edge_aware_smoothness", disparity, edge)
-    dtype = disparity.dtype
-    kernel = kernel_dtype("edge_aware_smoothness", dtype)
-    if kernel is dtype:
-        return _forward_op(disparity, edge, float(beta), mask, reduction)
-    # A half type the kernels do not take yet: float32, rounded once.
-    return _forward_op(disparity.to(kernel), edge.to(kernel), float(beta), mask, reduction).to(dtype)
+    return _forward_op(disparity, edge, float(beta), mask, reduction)
 
 
 class EdgeAwareSmoothnessLoss(OpModule):

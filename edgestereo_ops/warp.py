@@ -13,7 +13,7 @@ from ._checks import (
     check_warp_backward_args,
 )
 from ._module import OpModule
-from ._precision import autocast_inputs, kernel_dtype
+from ._precision import autocast_inputs
 from ._lib import _ops, native_runs, register_autocast, register_autograd, register_fake
 
 __all__ = ["disparity_warp", "DisparityWarp"]
@@ -59,10 +59,11 @@ def disparity_warp(
     Args:
         features: ``Tensor[B, C, H, W]``, float32, float64, bfloat16 or float16. Half
             types: computed in float32 (the inputs converted exactly), each output and
-            gradient element rounded once to nearest even to the inputs' dtype; for now
-            the native path converts to float32 around the float32 kernel
-            (:mod:`edgestereo_ops._precision`). Under ``torch.autocast("cpu")``
-            float32/half inputs run in float32 and the outputs are float32.
+            gradient element rounded once to nearest even to the inputs' dtype (the
+            native kernels load half values into float32 registers and round each
+            result once on store: bitwise the float32 kernel's result on the converted
+            inputs, rounded). Under ``torch.autocast("cpu")`` float32/half inputs run
+            in bfloat16 and the outputs are bfloat16 (:mod:`edgestereo_ops._precision`).
         disparity: ``Tensor[B, 1, H, W]`` or ``Tensor[B, H, W]``, same dtype and device.
         padding_mode: ``"zeros"`` or ``"border"``.
         return_mask: also return the validity mask.
@@ -89,13 +90,7 @@ def disparity_warp(
     if not native_runs(features):
         return reference.disparity_warp(features, disparity4, padding_mode, return_mask)
     check_no_forward_ad("disparity_warp", features, disparity4)
-    dtype = features.dtype
-    kernel = kernel_dtype("disparity_warp", dtype)
-    if kernel is not dtype:  # a half type the kernels do not take yet: float32, rounded once
-        features, disparity4 = features.to(kernel), disparity4.to(kernel)
     out, mask = _ops.disparity_warp(features, disparity4, padding_mode, return_mask)
-    if kernel is not dtype:
-        out, mask = out.to(dtype), mask.to(dtype)
     return (out, mask) if return_mask else out
 
 

@@ -460,7 +460,7 @@ def test_native_op_errors():
         ops.disparity_warp(f, torch.rand(1, 1, 3, 5), "zeros", False)
     with pytest.raises(TypeError, match=r"disparity: expected the dtype of features"):
         ops.disparity_warp(f, d.double(), "zeros", False)
-    with pytest.raises(TypeError, match=r"features: expected dtype float32 or float64, got Int"):
+    with pytest.raises(TypeError, match=r"features: expected dtype float32, float64, bfloat16 or float16, got Int"):
         ops.disparity_warp(f.int(), d.int(), "zeros", False)
     with pytest.raises(ValueError, match=r"grad_output: expected the shape of features"):
         ops.disparity_warp_backward(torch.randn(1, 2, 3, 5), f, d, "zeros", True, True)

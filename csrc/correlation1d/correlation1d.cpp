@@ -54,15 +54,12 @@ Tensor forward(Tensor left, Tensor right, int64_t max_disp, int64_t min_disp, in
   const Tensor L = torch::stable::contiguous(left), R = torch::stable::contiguous(right);
   const Kernels& k = kernels_for(active_isa());
   const int64_t items = k.forward_items(s, static_cast<int64_t>(L.element_size()));
-  if (dtype == ScalarType::Float) {
-    Pointers<float> p{L.const_data_ptr<float>(), R.const_data_ptr<float>(),
-                      out.mutable_data_ptr<float>(), nullptr, nullptr, nullptr};
-    run_items(items, [&](int64_t b, int64_t e) { k.forward_f32(s, p, b, e); });
-  } else {
-    Pointers<double> p{L.const_data_ptr<double>(), R.const_data_ptr<double>(),
-                       out.mutable_data_ptr<double>(), nullptr, nullptr, nullptr};
-    run_items(items, [&](int64_t b, int64_t e) { k.forward_f64(s, p, b, e); });
-  }
+  with_storage(dtype, [&](auto tag) {
+    using S = decltype(tag);
+    Pointers<S> p{in_ptr<S>(L), in_ptr<S>(R), out_ptr<S>(out), nullptr, nullptr, nullptr};
+    const auto fn = forward_of(k, tag);
+    run_items(items, [&](int64_t b, int64_t e) { fn(s, p, b, e); });
+  });
   return out;
 }
 
@@ -89,19 +86,14 @@ std::tuple<Tensor, Tensor> backward(Tensor grad_output, Tensor left, Tensor righ
                G = torch::stable::contiguous(grad_output);
   const Kernels& k = kernels_for(active_isa());
   const int64_t items = k.backward_items(s, static_cast<int64_t>(L.element_size()));
-  if (dtype == ScalarType::Float) {
-    Pointers<float> p{L.const_data_ptr<float>(), R.const_data_ptr<float>(), nullptr,
-                      G.const_data_ptr<float>(),
-                      need_left ? grad_left.mutable_data_ptr<float>() : nullptr,
-                      need_right ? grad_right.mutable_data_ptr<float>() : nullptr};
-    run_items(items, [&](int64_t b, int64_t e) { k.backward_f32(s, p, b, e); });
-  } else {
-    Pointers<double> p{L.const_data_ptr<double>(), R.const_data_ptr<double>(), nullptr,
-                       G.const_data_ptr<double>(),
-                       need_left ? grad_left.mutable_data_ptr<double>() : nullptr,
-                       need_right ? grad_right.mutable_data_ptr<double>() : nullptr};
-    run_items(items, [&](int64_t b, int64_t e) { k.backward_f64(s, p, b, e); });
-  }
+  with_storage(dtype, [&](auto tag) {
+    using S = decltype(tag);
+    Pointers<S> p{in_ptr<S>(L), in_ptr<S>(R), nullptr, in_ptr<S>(G),
+                  need_left ? out_ptr<S>(grad_left) : nullptr,
+                  need_right ? out_ptr<S>(grad_right) : nullptr};
+    const auto fn = backward_of(k, tag);
+    run_items(items, [&](int64_t b, int64_t e) { fn(s, p, b, e); });
+  });
   return {grad_left, grad_right};
 }
 

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 
+#include "half.h"
 #include "isa.h"
 
 namespace edgestereo {
@@ -35,10 +36,15 @@ struct Pointers {
 struct Kernels {
   int64_t (*forward_items)(const Shape&, int64_t elem_size);
   int64_t (*backward_items)(const Shape&, int64_t elem_size);
+  // Per storage type (csrc/half.h: bf16 / fp16 computed in float, each result rounded once).
   void (*forward_f32)(const Shape&, const Pointers<float>&, int64_t begin, int64_t end);
   void (*forward_f64)(const Shape&, const Pointers<double>&, int64_t begin, int64_t end);
+  void (*forward_bf16)(const Shape&, const Pointers<bf16>&, int64_t begin, int64_t end);
+  void (*forward_f16)(const Shape&, const Pointers<fp16>&, int64_t begin, int64_t end);
   void (*backward_f32)(const Shape&, const Pointers<float>&, int64_t begin, int64_t end);
   void (*backward_f64)(const Shape&, const Pointers<double>&, int64_t begin, int64_t end);
+  void (*backward_bf16)(const Shape&, const Pointers<bf16>&, int64_t begin, int64_t end);
+  void (*backward_f16)(const Shape&, const Pointers<fp16>&, int64_t begin, int64_t end);
 };
 
 ES_DECLARE_KERNEL_TABLES()

@@ -25,6 +25,12 @@
 // channel-transposed row copies, a broadcast gradient value times an aligned
 // row of channels, a register window sliding along the band, and a transposing
 // store of the results; no diagonal waste, no gathers, no masks.
+//
+// Storage E (float, double, bf16, fp16) is what the tensors hold; T = compute_t<E> is
+// what the row copies and every sum are in (float for the 16-bit types). The row
+// copies convert exactly (stage_row, pack) and each output element is rounded once
+// where it is stored (store_lanes, sv::Io<E>): a 16-bit result is the float32
+// kernel's result on the converted inputs, rounded once.
 #ifndef ES_ISA_NS
 #error "include through csrc/simd/ops.h"
 #endif
@@ -88,18 +94,19 @@ struct Carver {
   }
 };
 
-// dst[q] = src[pos0 + S q] for positions in [lo, hi), 0 elsewhere, q in [0, n).
-template <class T>
-void stage_row(const T* src, int64_t pos0, int64_t S, int64_t lo, int64_t hi, int64_t n, T* dst) {
+// dst[q] = src[pos0 + S q] for positions in [lo, hi), 0 elsewhere, q in [0, n)
+// (converted to the compute type T).
+template <class E, class T>
+void stage_row(const E* src, int64_t pos0, int64_t S, int64_t lo, int64_t hi, int64_t n, T* dst) {
   if (S == 1) {
     const int64_t a = clamp64(lo - pos0, 0, n), b = clamp64(hi - pos0, a, n);
     if (a > 0) std::memset(dst, 0, size_t(a) * sizeof(T));
-    if (b > a) std::memcpy(dst + a, src + pos0 + a, size_t(b - a) * sizeof(T));
+    if (b > a) sv::convert_n(src + pos0 + a, dst + a, b - a);
     if (n > b) std::memset(dst + b, 0, size_t(n - b) * sizeof(T));
   } else {
     for (int64_t q = 0; q < n; ++q) {
       const int64_t x = pos0 + S * q;
-      dst[q] = (x >= lo && x < hi) ? src[x] : T(0);
+      dst[q] = (x >= lo && x < hi) ? sv::to_compute(src[x]) : T(0);
     }
   }
 }
@@ -107,10 +114,11 @@ void stage_row(const T* src, int64_t pos0, int64_t S, int64_t lo, int64_t hi, in
 // Transposing copy: vector q (at dst + q * pitch) holds, in lane l, row l at
 // position pos0 + S * q, or 0 where that position is outside [lo, hi) or the
 // row does not exist (l >= nr). Reads nothing outside [lo, hi) of any row.
-template <class T>
-void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo, int64_t hi,
+template <class E, class T>
+void pack(const E* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo, int64_t hi,
           int64_t nq, T* dst, int64_t pitch) {
   using V = sv::Vec<T>;
+  using Io = sv::Io<E>;
   using R = typename V::R;
   constexpr int N = V::N;
   for (int64_t q = 0; q < nq; q += N) {
@@ -125,16 +133,16 @@ void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo,
         continue;
       }
       if (a == 0 && b == N && nr == N) {
-        for (int l = 0; l < N; ++l) v[l] = V::loadu(rows[l] + p);
+        for (int l = 0; l < N; ++l) v[l] = Io::loadu(rows[l] + p);
       } else {
-        for (int l = 0; l < N; ++l) v[l] = l < nr ? V::load_part(rows[l], p, a, b) : V::zero();
+        for (int l = 0; l < N; ++l) v[l] = l < nr ? Io::load_part(rows[l], p, a, b) : V::zero();
       }
     } else {
       alignas(64) T t[N];
       for (int l = 0; l < N; ++l) {
         for (int e = 0; e < N; ++e) {
           const int64_t x = p + S * e;
-          t[e] = (l < nr && x >= lo && x < hi) ? rows[l][x] : T(0);
+          t[e] = (l < nr && x >= lo && x < hi) ? sv::to_compute(rows[l][x]) : T(0);
         }
         v[l] = V::load(t);
       }
@@ -147,23 +155,24 @@ void pack(const T* const* rows, int64_t nr, int64_t pos0, int64_t S, int64_t lo,
 // Writes lanes [0, n) of v to row positions pos0 + S * l; a full aligned vector
 // with a streaming store when `stream` (results are written once: no read for
 // ownership; whether that pays depends on the CPU and the write pattern, see
-// tuning.h).
-template <class T>
-void store_lanes(T* row, int64_t pos0, int64_t S, typename sv::Vec<T>::R v, int n, bool stream) {
-  using V = sv::Vec<T>;
-  constexpr int N = V::N;
+// tuning.h). Each lane is rounded once to the storage type E.
+template <class E>
+void store_lanes(E* row, int64_t pos0, int64_t S, typename sv::Io<E>::R v, int n, bool stream) {
+  using Io = sv::Io<E>;
+  using T = typename Io::T;
+  constexpr int N = Io::N;
   if (S == 1) {
-    T* dst = row + pos0;
-    if (stream && n == N && (reinterpret_cast<uintptr_t>(dst) & (sizeof(v) - 1)) == 0)
-      V::stream(dst, v);
+    E* dst = row + pos0;
+    if (stream && n == N && (reinterpret_cast<uintptr_t>(dst) & (Io::kBytes - 1)) == 0)
+      Io::stream(dst, v);
     else if (n == N)
-      V::storeu(dst, v);
+      Io::storeu(dst, v);
     else
-      V::store_part(row, pos0, v, 0, n);
+      Io::store_part(row, pos0, v, 0, n);
   } else {
     alignas(64) T t[N];
-    V::store(t, v);
-    for (int l = 0; l < n; ++l) row[pos0 + S * l] = t[l];
+    Io::V::store(t, v);
+    for (int l = 0; l < n; ++l) row[pos0 + S * l] = Io::put(t[l]);
   }
 }
 
@@ -193,14 +202,14 @@ int64_t row_items(const Shape& s, int64_t) { return s.G * s.B * s.H; }
 // one vector per x vector) and the backward's gradient rows (cg channel rows per
 // transposed block) are streamed when the path's tuning says so for that many
 // interleaved output streams and the output is far larger than the caches.
-template <class T>
+template <class E>
 bool stream_forward(const Shape& s) {
-  const int64_t bytes = s.B * s.G * s.D * s.H * s.W * int64_t(sizeof(T));
+  const int64_t bytes = s.B * s.G * s.D * s.H * s.W * int64_t(sizeof(E));
   return bytes >= Tune::stream_bytes && s.D >= Tune::stream_fwd_min_planes;
 }
-template <class T>
+template <class E>
 bool stream_backward(const Shape& s) {
-  const int64_t bytes = s.B * s.C * s.H * s.W * int64_t(sizeof(T));
+  const int64_t bytes = s.B * s.C * s.H * s.W * int64_t(sizeof(E));
   return bytes >= Tune::stream_bytes && Tune::stream_bwd;
 }
 
@@ -294,9 +303,11 @@ FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
   }
 }
 
-template <class T>
-void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+template <class E>
+void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
+  using T = sv::compute_t<E>;
   using V = sv::Vec<T>;
+  using Io = sv::Io<E>;
   constexpr int N = V::N;
   const Live live = live_band(s);
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
@@ -325,7 +336,7 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
   T* const SB = buf + o_sb;
-  const bool stream_out = stream_forward<T>(s);
+  const bool stream_out = stream_forward<E>(s);
   const typename V::GI out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
   const typename V::R scale = V::set1(T(1) / T(cg));
   for (int64_t item = begin; item < end; ++item) {
@@ -352,10 +363,10 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
       // as much as the gather).
       const int64_t a0 = ceil_div_s(-jb, S), e0 = ceil_div_s(W - jb, S);
       const int64_t plane = s.H * s.W;
-      const bool planes_aligned = (plane * int64_t(sizeof(T))) % int64_t(sizeof(typename V::R)) == 0;
+      const bool planes_aligned = (plane * int64_t(sizeof(E))) % Io::kBytes == 0;
       auto emit = [&](int64_t x0, const T* sb, int64_t k_begin, int64_t k_end) {
         const int nx = static_cast<int>(min64(N, Xn - x0));
-        T* const row0 = plane_row(p.out, s, s.G * DA, b, g * DA + kp, y);
+        E* const row0 = plane_row(p.out, s, s.G * DA, b, g * DA + kp, y);
         auto sums = [&](int64_t k, int a, int e) {
           return direct ? V::load(sb + k * N) : V::gather(sb + (k - tmin) * N, out_idx, a, e);
         };
@@ -373,10 +384,10 @@ void forward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
         for (int64_t k = k_begin; k < kf0; ++k) masked(k);
         // Whole aligned vectors in aligned planes: streamed directly (store_lanes'
         // per-vector checks measured 2 % of the main-size forward).
-        T* const first = row0 + x0;
+        E* const first = row0 + x0;
         if (stream_out && S == 1 && nx == N && planes_aligned &&
-            (reinterpret_cast<uintptr_t>(first) & (sizeof(typename V::R) - 1)) == 0)
-          for (int64_t k = kf0; k < kf1; ++k) V::stream(first + k * plane, V::mul(sums(k, 0, N), scale));
+            (reinterpret_cast<uintptr_t>(first) & (Io::kBytes - 1)) == 0)
+          for (int64_t k = kf0; k < kf1; ++k) Io::stream(first + k * plane, V::mul(sums(k, 0, N), scale));
         else
           for (int64_t k = kf0; k < kf1; ++k)
             store_lanes(row0 + k * plane, r + S * x0, S, V::mul(sums(k, 0, N), scale), nx, stream_out);
@@ -462,10 +473,10 @@ using LanesTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
 // written in slices between the tiles of the next phase: a burst of streamed
 // stores stalls on the write bandwidth, spread out they drain while the FMAs run
 // (measured: the residual-size backward 11 % faster, the main size unchanged).
-template <class T>
+template <class T, class E>
 struct PendingStore {
   const T* ot = nullptr;
-  T* first_row = nullptr;
+  E* first_row = nullptr;
   int64_t cpd = 0, nq = 0, cg = 0, plane = 0, pos0 = 0, S = 1;
   T scale = T(1);
   bool stream = false;
@@ -497,9 +508,10 @@ struct PendingStore {
   void finish() { step(int64_t(1) << 62); }
 };
 
-template <class T>
-void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end,
+template <class E>
+void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end,
                     const Live& live) {
+  using T = sv::compute_t<E>;
   using V = sv::Vec<T>;
   constexpr int N = V::N;
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
@@ -524,13 +536,13 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
   T* const GR = buf + o_g;  // G'[k][x' - wlo]
   T* const CT = buf + o_t;  // RT[j' + D - 1] or LT[x' - jl] (one at a time)
   T* const OT[2] = {buf + o_o, buf + o_o2};  // result rows [column][channel], by phase parity
-  const T* crow[N];
-  const bool stream_out = stream_backward<T>(s);
-  PendingStore<T> pending;
+  const E* crow[N];
+  const bool stream_out = stream_backward<E>(s);
+  PendingStore<T, E> pending;
   int cur = 0;
   // A phase: tiles (x0 over [0, nt) by X, per channel block) writing OT[cur] while
   // the previous phase's result is written out; then this result becomes pending.
-  auto phase = [&](auto tile_at, int64_t nt, T* first_row, int64_t nq, int64_t pos0) {
+  auto phase = [&](auto tile_at, int64_t nt, E* first_row, int64_t nq, int64_t pos0) {
     const int64_t tiles = ceil_div(cg, CB) * ceil_div(nt, X);
     const int64_t per_tile = ceil_div(pending.blocks(), max64(tiles, 1));
     for (int64_t c0 = 0; c0 < cg; c0 += CB)
@@ -539,7 +551,7 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
         pending.step(per_tile);
       }
     pending.finish();
-    pending = PendingStore<T>{OT[cur], first_row, cpd, nq, cg, s.H * s.W, pos0, S, T(1) / T(cg), stream_out};
+    pending = PendingStore<T, E>{OT[cur], first_row, cpd, nq, cg, s.H * s.W, pos0, S, T(1) / T(cg), stream_out};
     cur ^= 1;
   };
   for (int64_t item = begin; item < end; ++item) {
@@ -556,7 +568,7 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
                   max64(0, d), min64(W, W + d), whi - wlo, GR + k * gpitch);
       }
       // Transposed copy of rows src at positions pos0 + S q, q in [0, nq).
-      auto stage_t = [&](const T* src, int64_t pos0, int64_t nq) {
+      auto stage_t = [&](const E* src, int64_t pos0, int64_t nq) {
         for (int64_t c0 = 0; c0 < cg; c0 += N) {
           const int64_t nr = min64(N, cg - c0);
           for (int64_t l = 0; l < nr; ++l) crow[l] = plane_row(src, s, s.C, b, g * cg + c0 + l, y);
@@ -583,8 +595,8 @@ void backward_lanes(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t
   sv::stream_fence();
 }
 
-template <class T>
-void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) {
+template <class E>
+void backward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   const Live live = live_band(s);
   if (live.D == 0) {  // no pair on the row: zero gradients
     for (int64_t item = begin; item < end; ++item) {
@@ -598,7 +610,8 @@ void backward(const Shape& s, const Pointers<T>& p, int64_t begin, int64_t end) 
 }
 
 const Kernels table = {
-    row_items, row_items, forward<float>, forward<double>, backward<float>, backward<double>,
+    row_items,      row_items,      forward<float>,  forward<double>, forward<bf16>,
+    forward<fp16>,  backward<float>, backward<double>, backward<bf16>, backward<fp16>,
 };
 
 }  // namespace

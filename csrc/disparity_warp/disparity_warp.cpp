@@ -75,19 +75,12 @@ std::tuple<Tensor, Tensor> forward(Tensor features, Tensor disparity, std::strin
   if (s.B * s.H * s.W == 0) return {out, mask};
   const Tensor F = torch::stable::contiguous(features), D = torch::stable::contiguous(disparity);
   const Kernels& k = kernels_for(active_isa());
-  if (dtype == ScalarType::Float) {
-    Pointers<float> p{F.const_data_ptr<float>(), D.const_data_ptr<float>(),
-                      out.mutable_data_ptr<float>(),
-                      return_mask ? mask.mutable_data_ptr<float>() : nullptr, nullptr, nullptr,
-                      nullptr};
-    run_rows(k, s, false, k.forward_f32, p);
-  } else {
-    Pointers<double> p{F.const_data_ptr<double>(), D.const_data_ptr<double>(),
-                       out.mutable_data_ptr<double>(),
-                       return_mask ? mask.mutable_data_ptr<double>() : nullptr, nullptr, nullptr,
-                       nullptr};
-    run_rows(k, s, false, k.forward_f64, p);
-  }
+  with_storage(dtype, [&](auto tag) {
+    using S = decltype(tag);
+    Pointers<S> p{in_ptr<S>(F), in_ptr<S>(D), out_ptr<S>(out),
+                  return_mask ? out_ptr<S>(mask) : nullptr, nullptr, nullptr, nullptr};
+    run_rows(k, s, false, forward_of(k, tag), p);
+  });
   return {out, mask};
 }
 
@@ -110,19 +103,13 @@ std::tuple<Tensor, Tensor> backward(Tensor grad_output, Tensor features, Tensor 
   const Tensor F = need_disparity ? torch::stable::contiguous(features) : features;
   const Tensor D = torch::stable::contiguous(disparity), G = torch::stable::contiguous(grad_output);
   const Kernels& k = kernels_for(active_isa());
-  if (dtype == ScalarType::Float) {
-    Pointers<float> p{need_disparity ? F.const_data_ptr<float>() : nullptr,
-                      D.const_data_ptr<float>(), nullptr, nullptr, G.const_data_ptr<float>(),
-                      need_features ? grad_features.mutable_data_ptr<float>() : nullptr,
-                      need_disparity ? grad_disparity.mutable_data_ptr<float>() : nullptr};
-    run_rows(k, s, true, k.backward_f32, p);
-  } else {
-    Pointers<double> p{need_disparity ? F.const_data_ptr<double>() : nullptr,
-                       D.const_data_ptr<double>(), nullptr, nullptr, G.const_data_ptr<double>(),
-                       need_features ? grad_features.mutable_data_ptr<double>() : nullptr,
-                       need_disparity ? grad_disparity.mutable_data_ptr<double>() : nullptr};
-    run_rows(k, s, true, k.backward_f64, p);
-  }
+  with_storage(dtype, [&](auto tag) {
+    using S = decltype(tag);
+    Pointers<S> p{need_disparity ? in_ptr<S>(F) : nullptr, in_ptr<S>(D), nullptr, nullptr,
+                  in_ptr<S>(G), need_features ? out_ptr<S>(grad_features) : nullptr,
+                  need_disparity ? out_ptr<S>(grad_disparity) : nullptr};
+    run_rows(k, s, true, backward_of(k, tag), p);
+  });
   return {grad_features, grad_disparity};
 }
 

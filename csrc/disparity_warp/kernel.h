@@ -4,6 +4,7 @@
 
 #include <cstdint>
 
+#include "half.h"
 #include "isa.h"
 
 namespace edgestereo {
@@ -31,15 +32,26 @@ struct Pointers {
 // every tensor (a warp moves data along x only), so any partition over threads gives
 // bitwise the same result. Each call gets `scratch` of scratch_bytes(...) bytes,
 // 64-byte aligned, for the row's sampling plan and accumulators.
+// Per storage type (float, double, bf16, fp16: csrc/half.h; the 16-bit types are
+// computed in float and each result rounded once, see kernel_impl.h).
 struct Kernels {
+  // elem_size: bytes of one element of the storage type.
   int64_t (*scratch_bytes)(const Shape&, int64_t elem_size, bool backward);
   void (*forward_f32)(const Shape&, const Pointers<float>&, void* scratch, int64_t begin,
                       int64_t end);
   void (*forward_f64)(const Shape&, const Pointers<double>&, void* scratch, int64_t begin,
                       int64_t end);
+  void (*forward_bf16)(const Shape&, const Pointers<bf16>&, void* scratch, int64_t begin,
+                       int64_t end);
+  void (*forward_f16)(const Shape&, const Pointers<fp16>&, void* scratch, int64_t begin,
+                      int64_t end);
   void (*backward_f32)(const Shape&, const Pointers<float>&, void* scratch, int64_t begin,
                        int64_t end);
   void (*backward_f64)(const Shape&, const Pointers<double>&, void* scratch, int64_t begin,
+                       int64_t end);
+  void (*backward_bf16)(const Shape&, const Pointers<bf16>&, void* scratch, int64_t begin,
+                        int64_t end);
+  void (*backward_f16)(const Shape&, const Pointers<fp16>&, void* scratch, int64_t begin,
                        int64_t end);
 };
 

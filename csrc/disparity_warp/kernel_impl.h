@@ -11,6 +11,13 @@
 // sources of a block lie in a window of 2L elements (true wherever the disparity is
 // smooth) the block costs two window loads and a few two-source permutes; other blocks
 // and the row tail run scalar code that sums the same terms in the same order.
+//
+// Storage S (float, double, bf16, fp16) is what the tensors hold; T = compute_t<S> is
+// what the plan and every sum are in (float for the 16-bit types): features and
+// disparities are converted exactly on load (sv::Io<S>), each output element is
+// rounded once on store, and the disparity gradient, summed over channel groups, is
+// kept in a T row of the scratch until its last group. So a 16-bit result is the
+// float32 kernel's result on the converted inputs, rounded once.
 #ifndef ES_ISA_NS
 #error "include through csrc/simd/ops.h"
 #endif
@@ -46,12 +53,12 @@ struct Plan {
   T* gb;
 };
 
-template <class T>
-void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask, int64_t xb = 0) {
+template <class T, class S>
+void plan_row(const Shape& s, const S* disp, const Plan<T>& p, S* mask, int64_t xb = 0) {
   const int64_t W = s.W;
   const T last = T(W - 1);
   for (int64_t x = xb; x < W; ++x) {
-    T xs = T(x) - disp[x];
+    T xs = T(x) - sv::to_compute(disp[x]);
     bool valid, slope;  // slope: the position moves with the disparity (not clamped)
     if (s.border) {
       // Finite positions are clamped to [0, W - 1]; clamped ones, and (as in
@@ -65,7 +72,7 @@ void plan_row(const Shape& s, const T* disp, const Plan<T>& p, T* mask, int64_t 
       valid = xs >= T(-1) && xs < T(W);
       slope = valid;
     }
-    if (mask) mask[x] = (valid && xs >= T(0) && xs <= last) ? T(1) : T(0);
+    if (mask) mask[x] = sv::from_compute<S>((valid && xs >= T(0) && xs <= last) ? T(1) : T(0));
     if (!valid) {
       p.i0[x] = p.i1[x] = 0;
       p.wa[x] = p.wb[x] = p.ga[x] = p.gb[x] = T(0);
@@ -123,17 +130,18 @@ void plan_csr(const Plan<T>& p, int64_t W, const Csr<T>& q) {
   }
 }
 
-template <class T>
-inline void forward_range(const Plan<T>& p, const T* F, T* out, int64_t xb, int64_t xe) {
-  for (int64_t x = xb; x < xe; ++x) out[x] = p.wa[x] * F[p.i0[x]] + p.wb[x] * F[p.i1[x]];
+template <class T, class S>
+inline void forward_range(const Plan<T>& p, const S* F, S* out, int64_t xb, int64_t xe) {
+  for (int64_t x = xb; x < xe; ++x)
+    out[x] = sv::from_compute<S>(p.wa[x] * sv::to_compute(F[p.i0[x]]) + p.wb[x] * sv::to_compute(F[p.i1[x]]));
 }
 
-template <class T>
-inline void scatter_range(const Csr<T>& q, const T* g, T* gf, int64_t tb, int64_t te) {
+template <class T, class S>
+inline void scatter_range(const Csr<T>& q, const S* g, S* gf, int64_t tb, int64_t te) {
   for (int64_t t = tb; t < te; ++t) {
     T acc = T(0);
-    for (int64_t e = q.off[t]; e < q.off[t + 1]; ++e) acc += q.wt[e] * g[q.src[e]];
-    gf[t] = acc;
+    for (int64_t e = q.off[t]; e < q.off[t + 1]; ++e) acc += q.wt[e] * sv::to_compute(g[q.src[e]]);
+    gf[t] = sv::from_compute<S>(acc);
   }
 }
 
@@ -209,15 +217,16 @@ void plan_tap_blocks(const Plan<T>& p, int64_t W, TapBlock<V>* blocks) {
 // plan_tap_blocks' arithmetic, lane-parallel. Positions and indices are computed as
 // floating-point integers, exact since W < 2^24; nothing non-finite reaches an
 // integer conversion (invalid lanes are zeroed first).
-template <class V>
-void plan_block(const Shape& s, const typename V::T* disp, int64_t x, const Plan<typename V::T>& p,
-                typename V::T* mask, TapBlock<V>& b) {
+template <class V, class S>
+void plan_block(const Shape& s, const S* disp, int64_t x, const Plan<typename V::T>& p, S* mask,
+                TapBlock<V>& b) {
   using T = typename V::T;
+  using Io = sv::Io<S>;
   using R = typename V::R;
   using M = typename V::M;
   const R zero = V::zero(), one = V::set1(T(1));
   const R last = V::set1(T(s.W - 1)), width = V::set1(T(s.W));
-  R xs = V::sub(V::add(V::set1(T(x)), V::iota()), V::loadu(disp + x));
+  R xs = V::sub(V::add(V::set1(T(x)), V::iota()), Io::loadu(disp + x));
   M valid, slope;
   if (s.border) {
     valid = V::eq(V::sub(xs, xs), zero);  // finite
@@ -228,7 +237,7 @@ void plan_block(const Shape& s, const typename V::T* disp, int64_t x, const Plan
     slope = valid;
   }
   xs = V::select(valid, xs);
-  if (mask) V::storeu(mask + x, V::select(V::both(valid, V::both(V::ge(xs, zero), V::le(xs, last))), one));
+  if (mask) Io::storeu(mask + x, V::select(V::both(valid, V::both(V::ge(xs, zero), V::le(xs, last))), one));
   const R fl = V::floor(xs), w = V::sub(xs, fl), fl1 = V::add(fl, one);  // fl in [-1, W - 1]
   const M v0 = V::both(valid, V::ge(fl, zero)), v1 = V::both(valid, V::lt(fl1, width));
   const R i0 = V::select(v0, fl), i1 = V::select(v1, fl1, V::select(valid, last));
@@ -255,8 +264,8 @@ void plan_block(const Shape& s, const typename V::T* disp, int64_t x, const Plan
 }
 
 // The row's plan and its tap blocks: lane-parallel where the path's tuning says so.
-template <class V, class T>
-void plan_row_blocks(const Shape& s, const T* disp, const Plan<T>& p, T* mask,
+template <class V, class T, class S>
+void plan_row_blocks(const Shape& s, const S* disp, const Plan<T>& p, S* mask,
                      TapBlock<V>* taps) {
   if constexpr (Tune::vector_plan) {
     if (s.W < (int64_t(1) << 24)) {
@@ -308,20 +317,21 @@ void plan_target_blocks(const Csr<T>& q, int64_t W, Window* wins, Slot<L, T>* sl
   }
 }
 
-template <class V>
-inline void load_window(const typename V::T* row, const Window& win, typename V::R& lo,
-                        typename V::R& hi) {
-  constexpr int L = V::N;
-  const typename V::T* w = row + win.base;
+template <class S>
+inline void load_window(const S* row, const Window& win, typename sv::Io<S>::R& lo,
+                        typename sv::Io<S>::R& hi) {
+  using Io = sv::Io<S>;
+  constexpr int L = Io::N;
+  const S* w = row + win.base;
   if (win.avail == 2 * L) {
-    lo = V::loadu(w);
-    hi = V::loadu(w + L);
+    lo = Io::loadu(w);
+    hi = Io::loadu(w + L);
   } else if (win.avail > L) {
-    lo = V::loadu(w);
-    hi = V::load_n(w + L, win.avail - L);
+    lo = Io::loadu(w);
+    hi = Io::load_n(w + L, win.avail - L);
   } else {
-    lo = V::load_n(w, win.avail);
-    hi = V::zero();
+    lo = Io::load_n(w, win.avail);
+    hi = Io::V::zero();
   }
 }
 
@@ -340,13 +350,14 @@ struct Scratch {
   void* taps;  // TapBlock<V>[W / L]
   Window* wins;
   Slot<L, T>* slots;
+  T* gd;  // backward: the disparity-gradient row's sums (16-bit storage only)
 };
 
 inline int64_t align64(int64_t n) { return (n + 63) & ~int64_t(63); }
 
 // Lays the scratch out at `base` (or only sizes it, base == nullptr); returns bytes.
 template <class T, int L>
-int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
+int64_t carve(const Shape& s, bool backward, bool half, char* base, Scratch<T, L>* sc) {
   const int64_t W = s.W, nblk = Tune::blocks ? W / L : 0;
   int64_t off = 0;
   auto take = [&](int64_t bytes) -> char* {
@@ -364,6 +375,7 @@ int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
   sc->csr = Csr<T>{};
   sc->wins = nullptr;
   sc->slots = nullptr;
+  sc->gd = nullptr;
   if (backward) {
     sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
     sc->csr.cur = reinterpret_cast<int64_t*>(take(W * 8));
@@ -371,27 +383,29 @@ int64_t carve(const Shape& s, bool backward, char* base, Scratch<T, L>* sc) {
     sc->csr.wt = reinterpret_cast<T*>(take(2 * W * sizeof(T)));
     sc->wins = reinterpret_cast<Window*>(take(nblk * sizeof(Window)));
     sc->slots = reinterpret_cast<Slot<L, T>*>(take(nblk * kMaxSlots * sizeof(Slot<L, T>)));
+    if (half) sc->gd = reinterpret_cast<T*>(take(W * sizeof(T)));
   }
   return off;
 }
 
+// elem_size: of the storage type (2: bf16 / fp16, computed in float).
 int64_t scratch_bytes(const Shape& s, int64_t elem_size, bool backward) {
-  if (elem_size == 4) {
+  if (elem_size <= 4) {
     Scratch<float, sv::Vec<float>::N> sc;
-    return carve(s, backward, nullptr, &sc);
+    return carve(s, backward, elem_size == 2, nullptr, &sc);
   }
   Scratch<double, sv::Vec<double>::N> sc;
-  return carve(s, backward, nullptr, &sc);
+  return carve(s, backward, false, nullptr, &sc);
 }
 
 // Outputs far larger than the caches are written with streaming stores where the
 // path's tuning says so (Tune::stream_bytes): no read for ownership of lines that are
 // about to be overwritten whole (a third of the forward's memory traffic). Smaller
 // ones stay in cache for whatever reads them next.
-template <class T, int L>
-inline bool streams(const Shape& s, const T* base) {
-  return s.B * s.C * s.H * s.W * int64_t(sizeof(T)) >= Tune::stream_bytes && s.W % L == 0 &&
-         reinterpret_cast<uintptr_t>(base) % (L * sizeof(T)) == 0;
+template <class S, int L>
+inline bool streams(const Shape& s, const S* base) {
+  return s.B * s.C * s.H * s.W * int64_t(sizeof(S)) >= Tune::stream_bytes && s.W % L == 0 &&
+         reinterpret_cast<uintptr_t>(base) % (L * sizeof(S)) == 0;
 }
 
 // Streaming stores are weakly ordered: publish them before returning.
@@ -424,10 +438,10 @@ struct Rows {
 // Channels are walked in groups of kGroup per block (Tune::group).
 constexpr int64_t kGroup = Tune::group;
 
-template <class V, bool kFull, bool kStream>
-void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const typename V::T* F,
-                   typename V::T* out, int64_t x) {
-  using T = typename V::T;
+template <class V, bool kFull, bool kStream, class S>
+void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const S* F, S* out,
+                   int64_t x) {
+  using Io = sv::Io<S>;
   constexpr int L = V::N;
   const typename V::PI r0 = blk.rel0, r1 = blk.rel1;
   const typename V::R wa = V::loadu(blk.wa), wb = V::loadu(blk.wb);
@@ -438,24 +452,24 @@ void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const t
     if (!kStream) prefetch_write(out, row + x + kAhead * L, r.size);
     typename V::R lo, hi;
     if (kFull) {
-      lo = V::loadu(F + row + base);
-      hi = V::loadu(F + row + base + L);
+      lo = Io::loadu(F + row + base);
+      hi = Io::loadu(F + row + base + L);
     } else {
-      load_window<V>(F + row, blk.win, lo, hi);
+      load_window(F + row, blk.win, lo, hi);
     }
     const typename V::R o = V::fmadd(wa, V::perm2(lo, r0, hi), V::mul(wb, V::perm2(lo, r1, hi)));
-    T* dst = out + row + x;
+    S* dst = out + row + x;
     if (kStream) {
-      V::stream(dst, o);
+      Io::stream(dst, o);
     } else {
-      V::storeu(dst, o);
+      Io::storeu(dst, o);
     }
   }
 }
 
-template <class V, bool kStream>
+template <class V, bool kStream, class S>
 void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
-                      const TapBlock<V>* blocks, const typename V::T* F, typename V::T* out) {
+                      const TapBlock<V>* blocks, const S* F, S* out) {
   constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   for (int64_t k = 0; k < nblk; ++k) {
@@ -484,21 +498,22 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
   }
 }
 
-template <class T>
-void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
+template <class S>
+void forward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin, int64_t end) {
+  using T = sv::compute_t<S>;
   using V = sv::Vec<T>;
   constexpr int L = V::N;
   Scratch<T, L> sc;
-  carve(s, false, static_cast<char*>(scratch), &sc);
+  carve(s, false, false, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
-    T* mask = p.mask ? p.mask + item * W : nullptr;
+    S* mask = p.mask ? p.mask + item * W : nullptr;
     const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
     if constexpr (Tune::blocks) {
       TapBlock<V>* blocks = static_cast<TapBlock<V>*>(sc.taps);
       plan_row_blocks<V>(s, p.disparity + item * W, sc.plan, mask, blocks);
-      const bool nt = streams<T, L>(s, p.out);
+      const bool nt = streams<S, L>(s, p.out);
       for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
         const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
                          c0 == 0};
@@ -520,10 +535,9 @@ void forward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin,
 }
 
 // Disparity gradient of block k, summed over channels c = 0, 1, ... in a register.
-template <class V>
+template <class V, class S>
 void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
-                 const TapBlock<V>& blk, const typename V::T* F, const typename V::T* g,
-                 typename V::T* gd, int64_t x) {
+                 const TapBlock<V>& blk, const S* F, const S* g, typename V::T* gd, int64_t x) {
   constexpr int L = V::N;
   const typename V::PI r0 = blk.rel0, r1 = blk.rel1;
   const typename V::R ga = V::loadu(plan.ga + x), gb = V::loadu(plan.gb + x);
@@ -533,32 +547,33 @@ void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
     const int64_t row = r.start + c * r.HW;
     prefetch_read(F, row + base + kAhead * L, r.size);
     typename V::R lo, hi;
-    load_window<V>(F + row, blk.win, lo, hi);
+    load_window(F + row, blk.win, lo, hi);
     const typename V::R slope = V::fmadd(ga, V::perm2(lo, r0, hi), V::mul(gb, V::perm2(lo, r1, hi)));
-    acc = V::fmadd(V::loadu(g + row + x), slope, acc);
+    acc = V::fmadd(sv::Io<S>::loadu(g + row + x), slope, acc);
   }
   V::storeu(gd + x, acc);
 }
 
 // The same sums for lanes [xb, xe) in scalar code (blocks whose taps do not fit, tail).
-template <class T>
-void slope_lanes(const Rows<T>& r, const Plan<T>& plan, const T* F, const T* g, T* gd,
+template <class T, class S>
+void slope_lanes(const Rows<T>& r, const Plan<T>& plan, const S* F, const S* g, T* gd,
                  int64_t xb, int64_t xe) {
+  using sv::to_compute;
   for (int64_t x = xb; x < xe; ++x) {
     T acc = r.first ? T(0) : gd[x];
     for (int64_t c = 0; c < r.C; ++c) {
       const int64_t row = r.start + c * r.HW;
-      acc += g[row + x] * (plan.ga[x] * F[row + plan.i0[x]] + plan.gb[x] * F[row + plan.i1[x]]);
+      acc += to_compute(g[row + x]) *
+             (plan.ga[x] * to_compute(F[row + plan.i0[x]]) + plan.gb[x] * to_compute(F[row + plan.i1[x]]));
     }
     gd[x] = acc;
   }
 }
 
 // Feature gradient of block k: N slots, each a masked permute of the g window.
-template <class V, int N, bool kStream>
+template <class V, int N, bool kStream, class S>
 void gather_block(const Rows<typename V::T>& r, const Window& win,
-                  const Slot<V::N, typename V::T>* sl, const typename V::T* g,
-                  typename V::T* gf, int64_t x) {
+                  const Slot<V::N, typename V::T>* sl, const S* g, S* gf, int64_t x) {
   constexpr int L = V::N;
   typename V::R w[N];
   typename V::PI idx[N];
@@ -573,21 +588,20 @@ void gather_block(const Rows<typename V::T>& r, const Window& win,
     prefetch_read(g, row + win.base + kAhead * L, r.size);
     if (!kStream) prefetch_write(gf, row + x + kAhead * L, r.size);
     typename V::R lo, hi;
-    load_window<V>(g + row, win, lo, hi);
+    load_window(g + row, win, lo, hi);
     typename V::R acc = V::mul(w[0], V::perm2z(mask[0], lo, idx[0], hi));
     for (int j = 1; j < N; ++j) acc = V::fmadd(w[j], V::perm2z(mask[j], lo, idx[j], hi), acc);
     if (kStream) {
-      V::stream(gf + row + x, acc);
+      sv::Io<S>::stream(gf + row + x, acc);
     } else {
-      V::storeu(gf + row + x, acc);
+      sv::Io<S>::storeu(gf + row + x, acc);
     }
   }
 }
 
-template <class V, bool kStream>
+template <class V, bool kStream, class S>
 void gather_block_n(const Rows<typename V::T>& r, const Window& win,
-                    const Slot<V::N, typename V::T>* sl, const typename V::T* g,
-                    typename V::T* gf, int64_t x) {
+                    const Slot<V::N, typename V::T>* sl, const S* g, S* gf, int64_t x) {
   static_assert(kMaxSlots == 6, "one case per slot count");
   switch (win.n) {
     case 1: gather_block<V, 1, kStream>(r, win, sl, g, gf, x); break;
@@ -599,10 +613,9 @@ void gather_block_n(const Rows<typename V::T>& r, const Window& win,
   }
 }
 
-template <class V, bool kStream>
+template <class V, bool kStream, class S>
 void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T, V::N>& sc,
-                       const Pointers<typename V::T>& p, typename V::T* gd) {
-  using T = typename V::T;
+                       const Pointers<S>& p, typename V::T* gd) {
   constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
@@ -622,7 +635,7 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
     }
     if (p.grad_features && k >= kf) {
       const Window& win = sc.wins[k];
-      T* gf = p.grad_features;
+      S* gf = p.grad_features;
       if (win.n < 0) {
         kf = k + 1;
         while (kf < nblk && sc.wins[kf].n < 0) ++kf;
@@ -631,7 +644,7 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
           scatter_range(sc.csr, p.grad_out + row, gf + row, x, kf * L);
         }
       } else if (win.n == 0) {
-        for (int64_t c = 0; c < r.C; ++c) V::storeu(gf + r.start + c * r.HW + x, V::zero());
+        for (int64_t c = 0; c < r.C; ++c) sv::Io<S>::storeu(gf + r.start + c * r.HW + x, V::zero());
       } else {
         gather_block_n<V, kStream>(r, win, sc.slots + k * kMaxSlots, p.grad_out, gf, x);
       }
@@ -644,27 +657,35 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
   }
 }
 
-template <class T>
-void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin, int64_t end) {
+template <class S>
+void backward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin, int64_t end) {
+  using T = sv::compute_t<S>;
   using V = sv::Vec<T>;
   constexpr int L = V::N;
+  constexpr bool half = !sv::Io<S>::kNative;
   Scratch<T, L> sc;
-  carve(s, true, static_cast<char*>(scratch), &sc);
+  carve(s, true, half, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
   const bool need_f = p.grad_features != nullptr, need_d = p.grad_disparity != nullptr;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
-    const T* disp = p.disparity + item * W;
+    const S* disp = p.disparity + item * W;
     const Rows<T> r{C, W, HW, (b * C * H + y) * W, s.B * C * HW, true};
-    T* gd = need_d ? p.grad_disparity + item * W : nullptr;
+    // The disparity gradient's sums (over channel groups, in T; 16-bit: in the scratch).
+    T* gd = nullptr;
+    if constexpr (half) {
+      gd = need_d ? sc.gd : nullptr;
+    } else {
+      gd = need_d ? p.grad_disparity + item * W : nullptr;
+    }
     if constexpr (Tune::blocks) {
-      plan_row_blocks<V>(s, disp, sc.plan, static_cast<T*>(nullptr),
+      plan_row_blocks<V>(s, disp, sc.plan, static_cast<S*>(nullptr),
                          static_cast<TapBlock<V>*>(sc.taps));
       if (need_f) {
         plan_csr(sc.plan, W, sc.csr);
         plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
       }
-      const bool nt = need_f && streams<T, L>(s, p.grad_features);
+      const bool nt = need_f && streams<S, L>(s, p.grad_features);
       if (C == 0 && gd) std::memset(gd, 0, W * sizeof(T));
       // Groups in channel order: each disparity-gradient lane sums c = 0, 1, ... in turn.
       for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
@@ -677,7 +698,7 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
         }
       }
     } else {
-      plan_row(s, disp, sc.plan, static_cast<T*>(nullptr));
+      plan_row(s, disp, sc.plan, static_cast<S*>(nullptr));
       if (need_f) plan_csr(sc.plan, W, sc.csr);
       if (need_d) slope_lanes(r, sc.plan, p.features, p.grad_out, gd, 0, W);
       for (int64_t c = 0; need_f && c < C; ++c) {
@@ -685,12 +706,17 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
         scatter_range(sc.csr, p.grad_out + row, p.grad_features + row, 0, W);
       }
     }
+    if constexpr (half) {
+      if (need_d) sv::convert_n(gd, p.grad_disparity + item * W, W);
+    }
   }
   fence_streams();
 }
 
 const Kernels table = {
-    scratch_bytes, forward<float>, forward<double>, backward<float>, backward<double>,
+    scratch_bytes,     forward<float>,        forward<double>,      forward<bf16>,
+    forward<fp16>,     backward<float>,       backward<double>,     backward<bf16>,
+    backward<fp16>,
 };
 
 }  // namespace

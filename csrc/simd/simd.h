@@ -6,7 +6,9 @@
 //   - in namespace edgestereo::simd::ES_ISA_NS, the backend (csrc/simd/<isa>.h):
 //     kBytes, kRegisters, stream_fence(), count_nonzero(), and Vec<float>,
 //     Vec<double>, the same interface on every path (see below), plus the generic
-//     math built on it (csrc/simd/math.h: exp).
+//     math built on it (csrc/simd/math.h: exp);
+//   - the storage types (csrc/half.h: bf16, fp16) and their conversions to the compute
+//     types (csrc/simd/convert.h: compute_t<S>, Io<S>, convert_n).
 //
 // Vec<T>: R (a vector of N lanes of T), M (a lane mask), GI (gather offsets), PI (a
 // two-source permute index), Acc (a double accumulator of R sums);
@@ -37,6 +39,7 @@
 #include <new>
 #include <type_traits>
 
+#include "half.h"
 #include "isa.h"
 
 #if ES_ISA == ES_ISA_PORTABLE
@@ -66,6 +69,7 @@
 #endif
 
 #include "simd/math.h"
+#include "simd/convert.h"
 
 namespace edgestereo {
 namespace simd {

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 
+#include "half.h"
 #include "isa.h"
 
 namespace edgestereo {
@@ -24,37 +25,44 @@ int64_t forward_rows_per_item(const Shape& s);
 int64_t backward_rows_per_item(const Shape& s);
 constexpr int64_t kMaxForwardItems = 1024;  // forward_rows_per_item keeps items <= this
 
-template <class T>
+// S: the tensors' storage type (float, double, bf16, fp16); scalars are in the compute
+// type compute_t<S> (float for the 16-bit types: each stored result is the float
+// computation's, rounded once).
+template <class S>
 struct ForwardArgs {
-  const T* d;            // disparity
-  const T* e;            // edge map
+  const S* d;            // disparity
+  const S* e;            // edge map
   const uint8_t* valid;  // mask (nonzero = valid pixel), or null
-  T neg_beta;            // -beta
+  compute_t<S> neg_beta;  // -beta
   int64_t rows_per_item;
-  T* out;                // reduction 'none': per-pixel loss [B, 1, H, W]; else null
+  S* out;                // reduction 'none': per-pixel loss [B, 1, H, W]; else null
   double* partial;       // else: one sum per item
   int64_t* count;        // with a mask and reduction 'mean': valid pixels per item
 };
 
-template <class T>
+template <class S>
 struct BackwardArgs {
-  const T* d;
-  const T* e;
+  const S* d;
+  const S* e;
   const uint8_t* valid;  // or null
-  T neg_beta;
+  compute_t<S> neg_beta;
   int64_t rows_per_item;
-  const T* grad_out;     // reduction 'none': [B, 1, H, W]; else null and `scale` is used
-  T scale;               // d loss / d term for 'mean' / 'sum'
-  T* grad_d;             // null when not needed
-  T* grad_e;             // null when not needed
+  const S* grad_out;     // reduction 'none': [B, 1, H, W]; else null and `scale` is used
+  compute_t<S> scale;    // d loss / d term for 'mean' / 'sum'
+  S* grad_d;             // null when not needed
+  S* grad_e;             // null when not needed
 };
 
 struct Kernels {
   // Items [begin, end): rows [begin * rows_per_item, min(end * rows_per_item, B * H)).
   void (*forward_f32)(const Shape&, const ForwardArgs<float>&, int64_t begin, int64_t end);
   void (*forward_f64)(const Shape&, const ForwardArgs<double>&, int64_t begin, int64_t end);
+  void (*forward_bf16)(const Shape&, const ForwardArgs<bf16>&, int64_t begin, int64_t end);
+  void (*forward_f16)(const Shape&, const ForwardArgs<fp16>&, int64_t begin, int64_t end);
   void (*backward_f32)(const Shape&, const BackwardArgs<float>&, int64_t begin, int64_t end);
   void (*backward_f64)(const Shape&, const BackwardArgs<double>&, int64_t begin, int64_t end);
+  void (*backward_bf16)(const Shape&, const BackwardArgs<bf16>&, int64_t begin, int64_t end);
+  void (*backward_f16)(const Shape&, const BackwardArgs<fp16>&, int64_t begin, int64_t end);
   // Nonzero bytes of valid[0, n): N of a masked 'mean' in the backward.
   int64_t (*count_valid)(const uint8_t* valid, int64_t n);
 };

@@ -1,6 +1,8 @@
 // The edge-aware smoothness algorithm on the SIMD layer (csrc/simd/simd.h), compiled
 // once per path by csrc/simd/kernels_<isa>.cpp inside that path's namespace
-// (ES_ISA_NS). S is the path's sv::Vec<T>.
+// (ES_ISA_NS). S is the path's sv::Vec<T>; E the tensors' storage type (float, double,
+// bf16, fp16), read and written through sv::Io<E>: the 16-bit types are converted
+// exactly on load, computed in float (T), and each stored element rounded once.
 //
 // Terms, for pixel p = (y, x) and its right (x-term) or lower (y-term) neighbour q:
 //   t = |d_q - d_p| * exp(-beta * |E_q - E_p|)
@@ -24,21 +26,24 @@ namespace sv = ::edgestereo::simd::ES_ISA_NS;
 #include "smoothness/tuning.h"
 using Tune = Tuning<sv::kIsa>;
 
-// All lanes (Full) or the first n of them.
-template <class S, bool Full>
-inline typename S::R ld(const typename S::T* p, int64_t n) {
+// All lanes (Full) or the first n of them, from / to storage E (T or a 16-bit type).
+template <class S, bool Full, class E>
+inline typename S::R ld(const E* p, int64_t n) {
+  using Io = sv::Io<E>;
+  static_assert(std::is_same<typename Io::V, S>::value, "E is computed in S's type");
   if constexpr (Full) {
-    return S::loadu(p);
+    return Io::loadu(p);
   } else {
-    return S::load_n(p, n);
+    return Io::load_n(p, n);
   }
 }
-template <class S, bool Full>
-inline void st(typename S::T* p, typename S::R v, int64_t n) {
+template <class S, bool Full, class E>
+inline void st(E* p, typename S::R v, int64_t n) {
+  using Io = sv::Io<E>;
   if constexpr (Full) {
-    S::storeu(p, v);
+    Io::storeu(p, v);
   } else {
-    S::store_n(p, v, n);
+    Io::store_n(p, v, n);
   }
 }
 
@@ -51,10 +56,10 @@ inline typename S::R term(typename S::R dp, typename S::R dq, typename S::R ep,
 
 // ---- forward -------------------------------------------------------------------
 
-template <class T>
+template <class E>
 struct Row {
-  const T* d;
-  const T* e;
+  const E* d;
+  const E* e;
   const uint8_t* m;  // null without a mask
   int64_t W;
   bool down;         // the row below is in the same image (y-terms exist)
@@ -62,10 +67,9 @@ struct Row {
 
 // Pixels [x, x + n) of a row; x-terms exist for the first nx of them (Full: n = nx
 // = N). Adds the per-pixel losses to `acc` (Reduce) or stores them to `out`.
-template <class S, bool Masked, bool Reduce, bool Full>
-inline void forward_step(const Row<typename S::T>& row, int64_t x, int64_t n, int64_t nx,
-                         typename S::R neg_beta, typename S::T* out, typename S::Acc& acc,
-                         int64_t& count) {
+template <class S, bool Masked, bool Reduce, bool Full, class E>
+inline void forward_step(const Row<E>& row, int64_t x, int64_t n, int64_t nx,
+                         typename S::R neg_beta, E* out, typename S::Acc& acc, int64_t& count) {
   using V = typename S::R;
   using M = typename S::M;
   const V dp = ld<S, Full>(row.d + x, n), ep = ld<S, Full>(row.e + x, n);
@@ -95,9 +99,8 @@ inline void forward_step(const Row<typename S::T>& row, int64_t x, int64_t n, in
   }
 }
 
-template <class S, bool Masked, bool Reduce>
-void forward(const Shape& s, const ForwardArgs<typename S::T>& a, int64_t begin, int64_t end) {
-  using T = typename S::T;
+template <class S, bool Masked, bool Reduce, class E>
+void forward(const Shape& s, const ForwardArgs<E>& a, int64_t begin, int64_t end) {
   constexpr int64_t N = S::N;
   const int64_t H = s.H, W = s.W, rows = s.B * s.H;
   const typename S::R neg_beta = S::set1(a.neg_beta);
@@ -107,9 +110,9 @@ void forward(const Shape& s, const ForwardArgs<typename S::T>& a, int64_t begin,
     typename S::Acc acc = S::acc_zero();
     int64_t count = 0;
     for (int64_t r = r0; r < r1; ++r) {
-      const Row<T> row{a.d + r * W, a.e + r * W, Masked ? a.valid + r * W : nullptr, W,
+      const Row<E> row{a.d + r * W, a.e + r * W, Masked ? a.valid + r * W : nullptr, W,
                        r % H < H - 1};
-      T* out = Reduce ? nullptr : a.out + r * W;
+      E* out = Reduce ? nullptr : a.out + r * W;
       int64_t x = 0;
       for (; x + N < W; x += N) forward_step<S, Masked, Reduce, true>(row, x, N, N, neg_beta, out, acc, count);
       if (x < W) forward_step<S, Masked, Reduce, false>(row, x, W - x, W - 1 - x, neg_beta, out, acc, count);
@@ -121,8 +124,8 @@ void forward(const Shape& s, const ForwardArgs<typename S::T>& a, int64_t begin,
   }
 }
 
-template <class T, class S>
-void forward_entry(const Shape& s, const ForwardArgs<T>& a, int64_t begin, int64_t end) {
+template <class E, class S>
+void forward_entry(const Shape& s, const ForwardArgs<E>& a, int64_t begin, int64_t end) {
   const bool masked = a.valid != nullptr, reduce = a.out == nullptr;
   if (masked && reduce) forward<S, true, true>(s, a, begin, end);
   if (masked && !reduce) forward<S, true, false>(s, a, begin, end);
@@ -149,8 +152,8 @@ struct Flux {
 };
 
 // Fluxes of row r at columns [x, x + n); x-terms exist for the first nx of them.
-template <class S, bool Masked, bool PerPixel, bool Full, bool XTerms>
-inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, bool down,
+template <class S, bool Masked, bool PerPixel, bool Full, bool XTerms, class E>
+inline void flux_step(const Shape& s, const BackwardArgs<E>& a, int64_t r, bool down,
                       int64_t x, int64_t n, int64_t nx, int64_t i, const Flux<typename S::T>& f) {
   using T = typename S::T;
   using V = typename S::R;
@@ -199,8 +202,8 @@ inline void flux_step(const Shape& s, const BackwardArgs<typename S::T>& a, int6
 }
 
 // Fluxes of row r at columns [xs, x1) into entries [xs - base, x1 - base).
-template <class S, bool Masked, bool PerPixel, bool XTerms>
-void flux_row(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, int64_t xs,
+template <class S, bool Masked, bool PerPixel, bool XTerms, class E>
+void flux_row(const Shape& s, const BackwardArgs<E>& a, int64_t r, int64_t xs,
               int64_t x1, int64_t base, const Flux<typename S::T>& f) {
   constexpr int64_t N = S::N;
   const int64_t W = s.W;
@@ -217,8 +220,8 @@ void flux_row(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t r, i
 }
 
 // grad = fx[i - 1] - fx[i] + fy_above[i] - fy[i] for columns [x0, x1) of row r.
-template <class S, bool Full>
-inline void gather_step(typename S::T* grad, const typename S::T* fx, const typename S::T* fy_up,
+template <class S, bool Full, class E>
+inline void gather_step(E* grad, const typename S::T* fx, const typename S::T* fy_up,
                         const typename S::T* fy, int64_t i, int64_t n) {
   const typename S::R v = S::sub(
       S::add(S::sub(ld<S, Full>(fx + i - 1, n), ld<S, Full>(fx + i, n)), ld<S, Full>(fy_up + i, n)),
@@ -226,8 +229,8 @@ inline void gather_step(typename S::T* grad, const typename S::T* fx, const type
   st<S, Full>(grad, v, n);
 }
 
-template <class S>
-void gather_row(typename S::T* grad, const typename S::T* fx, const typename S::T* fy_up,
+template <class S, class E>
+void gather_row(E* grad, const typename S::T* fx, const typename S::T* fy_up,
                 const typename S::T* fy, int64_t x0, int64_t x1) {
   constexpr int64_t N = S::N;
   int64_t x = x0;
@@ -235,8 +238,8 @@ void gather_row(typename S::T* grad, const typename S::T* fx, const typename S::
   if (x < x1) gather_step<S, false>(grad + x, fx, fy_up, fy, x - x0 + 1, x1 - x);
 }
 
-template <class S, bool Masked, bool PerPixel>
-void backward(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t begin, int64_t end) {
+template <class S, bool Masked, bool PerPixel, class E>
+void backward(const Shape& s, const BackwardArgs<E>& a, int64_t begin, int64_t end) {
   using T = typename S::T;
   const int64_t H = s.H, W = s.W, rows = s.B * s.H;
   alignas(64) T xd[kTile + 1], xe[kTile + 1], yd[2][kTile + 1], ye[2][kTile + 1];
@@ -266,8 +269,8 @@ void backward(const Shape& s, const BackwardArgs<typename S::T>& a, int64_t begi
   }
 }
 
-template <class T, class S>
-void backward_entry(const Shape& s, const BackwardArgs<T>& a, int64_t begin, int64_t end) {
+template <class E, class S>
+void backward_entry(const Shape& s, const BackwardArgs<E>& a, int64_t begin, int64_t end) {
   const bool masked = a.valid != nullptr, per_pixel = a.grad_out != nullptr;
   if (masked && per_pixel) backward<S, true, true>(s, a, begin, end);
   if (masked && !per_pixel) backward<S, true, false>(s, a, begin, end);
@@ -277,7 +280,9 @@ void backward_entry(const Shape& s, const BackwardArgs<T>& a, int64_t begin, int
 
 const Kernels table = {
     forward_entry<float, sv::Vec<float>>,   forward_entry<double, sv::Vec<double>>,
+    forward_entry<bf16, sv::Vec<float>>,    forward_entry<fp16, sv::Vec<float>>,
     backward_entry<float, sv::Vec<float>>,  backward_entry<double, sv::Vec<double>>,
+    backward_entry<bf16, sv::Vec<float>>,   backward_entry<fp16, sv::Vec<float>>,
     sv::count_nonzero,
 };
 

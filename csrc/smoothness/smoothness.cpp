@@ -102,25 +102,22 @@ int64_t grain(int64_t pixels_per_thread, int64_t rows_per_item, int64_t W) {
   return g > 0 ? g : 1;
 }
 
-template <class T>
+// S: the storage type, T = compute_t<S> (float for bf16 / fp16: the scalar loss is the
+// float32 kernel's, rounded once).
+template <class S>
 Tensor forward_typed(const Shape& s, const Tensor& D, const Tensor& E,
                      const std::optional<Tensor>& valid, double beta, Reduction red) {
+  using T = compute_t<S>;
   const Kernels& k = kernels_for(active_isa());
-  auto fwd = [&k](const Shape& sh, const ForwardArgs<T>& a, int64_t b, int64_t e) {
-    if constexpr (sizeof(T) == 4) {
-      k.forward_f32(sh, a, b, e);
-    } else {
-      k.forward_f64(sh, a, b, e);
-    }
-  };
+  const auto fwd = forward_of(k, S{});
   const ScalarType dtype = D.scalar_type();
-  ForwardArgs<T> a{D.const_data_ptr<T>(), E.const_data_ptr<T>(), bytes_of(valid), T(-beta),
+  ForwardArgs<S> a{in_ptr<S>(D), in_ptr<S>(E), bytes_of(valid), T(-beta),
                    forward_rows_per_item(s), nullptr, nullptr, nullptr};
   const int64_t rows = s.B * s.H, items = (rows + a.rows_per_item - 1) / a.rows_per_item;
   const int64_t g = grain(kForwardPixelsPerThread, a.rows_per_item, s.W);
   if (red == Reduction::none) {
     Tensor out = empty_cpu({s.B, 1, s.H, s.W}, dtype);
-    a.out = out.mutable_data_ptr<T>();
+    a.out = out_ptr<S>(out);
     parallel_chunks(items, g, [&] { return [&](int64_t b, int64_t e) { fwd(s, a, b, e); }; });
     return out;
   }
@@ -143,7 +140,7 @@ Tensor forward_typed(const Shape& s, const Tensor& D, const Tensor& E,
     total = n > 0 ? total / double(n) : 0.0;  // no valid pixel: 0, not 0/0
   }
   Tensor out = empty_cpu({}, dtype);
-  *out.mutable_data_ptr<T>() = T(total);
+  *out_ptr<S>(out) = from_compute<S>(T(total));
   return out;
 }
 
@@ -159,23 +156,28 @@ Tensor forward(Tensor disparity, Tensor edge, double beta, std::optional<Tensor>
   }
   const Tensor D = torch::stable::contiguous(disparity), E = torch::stable::contiguous(edge);
   const std::optional<Tensor> valid = valid_bytes(mask);
-  if (dtype == ScalarType::Float) return forward_typed<float>(s, D, E, valid, beta, red);
-  return forward_typed<double>(s, D, E, valid, beta, red);
+  Tensor out;
+  with_storage(dtype, [&](auto tag) {
+    out = forward_typed<decltype(tag)>(s, D, E, valid, beta, red);
+  });
+  return out;
 }
 
-template <class T>
+template <class S>
 void backward_typed(const Shape& s, const Tensor& G, const Tensor& D, const Tensor& E,
                     const std::optional<Tensor>& valid, double beta, Reduction red,
                     Tensor* grad_d, Tensor* grad_e) {
+  using T = compute_t<S>;
   const Kernels& k = kernels_for(active_isa());
-  BackwardArgs<T> a{D.const_data_ptr<T>(), E.const_data_ptr<T>(), bytes_of(valid), T(-beta),
+  const auto bwd = backward_of(k, S{});
+  BackwardArgs<S> a{in_ptr<S>(D), in_ptr<S>(E), bytes_of(valid), T(-beta),
                     backward_rows_per_item(s), nullptr, T(0),
-                    grad_d ? grad_d->mutable_data_ptr<T>() : nullptr,
-                    grad_e ? grad_e->mutable_data_ptr<T>() : nullptr};
+                    grad_d ? out_ptr<S>(*grad_d) : nullptr,
+                    grad_e ? out_ptr<S>(*grad_e) : nullptr};
   if (red == Reduction::none) {
-    a.grad_out = G.const_data_ptr<T>();
+    a.grad_out = in_ptr<S>(G);
   } else {
-    double scale = double(*G.const_data_ptr<T>());
+    double scale = double(to_compute(*in_ptr<S>(G)));
     if (red == Reduction::mean) {
       const int64_t n =
           valid ? k.count_valid(bytes_of(valid), valid->numel()) : s.B * s.H * s.W;
@@ -186,15 +188,7 @@ void backward_typed(const Shape& s, const Tensor& G, const Tensor& D, const Tens
   }
   const int64_t rows = s.B * s.H, items = (rows + a.rows_per_item - 1) / a.rows_per_item;
   const int64_t g = grain(kBackwardPixelsPerThread, a.rows_per_item, s.W);
-  parallel_chunks(items, g, [&] {
-    return [&](int64_t b, int64_t e) {
-      if constexpr (sizeof(T) == 4) {
-        k.backward_f32(s, a, b, e);
-      } else {
-        k.backward_f64(s, a, b, e);
-      }
-    };
-  });
+  parallel_chunks(items, g, [&] { return [&](int64_t b, int64_t e) { bwd(s, a, b, e); }; });
 }
 
 std::tuple<Tensor, Tensor> backward(Tensor grad_output, Tensor disparity, Tensor edge, double beta,
@@ -223,13 +217,11 @@ std::tuple<Tensor, Tensor> backward(Tensor grad_output, Tensor disparity, Tensor
   const Tensor D = torch::stable::contiguous(disparity), E = torch::stable::contiguous(edge);
   const std::optional<Tensor> valid = valid_bytes(mask);
   const Tensor G = red == Reduction::none ? torch::stable::contiguous(grad_output) : grad_output;
-  if (dtype == ScalarType::Float) {
-    backward_typed<float>(s, G, D, E, valid, beta, red, need_disparity ? &grad_d : nullptr,
-                          need_edge ? &grad_e : nullptr);
-  } else {
-    backward_typed<double>(s, G, D, E, valid, beta, red, need_disparity ? &grad_d : nullptr,
-                           need_edge ? &grad_e : nullptr);
-  }
+  with_storage(dtype, [&](auto tag) {
+    backward_typed<decltype(tag)>(s, G, D, E, valid, beta, red,
+                                  need_disparity ? &grad_d : nullptr,
+                                  need_edge ? &grad_e : nullptr);
+  });
   return {grad_d, grad_e};
 }
 
