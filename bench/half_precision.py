@@ -1,13 +1,13 @@
 """bfloat16/float16 against float32, the three ops' forward and forward+backward at the
-benchmark report's sizes, native path, median ms:
+benchmark report's sizes, native kernels on the active SIMD path, median ms:
 
-    python bench/half_precision.py [--quick]
+    python bench/half_precision.py [--quick] [--reps N]
 
-The half types run the interim path for now (edgestereo_ops._precision): the inputs
-converted to float32, the float32 kernel, the outputs rounded, so this measures what the
-conversions cost until the kernel track's half kernels land (the issue's targets:
-bfloat16 warp fwd and residual correlation fwd <= 0.6x float32, main correlation fwd not
-slower than float32).
+The kernels take the half types themselves (csrc/simd/convert.h: half in memory, float32
+in registers), so the memory-bound ops move half the bytes. Each forward row also gives
+its copy bound: the bytes it must move (inputs read, output written) at the bandwidth of a
+1 GiB copy measured in the same run. The issue's targets: bfloat16 warp fwd and residual
+correlation fwd <= 0.6x float32, main correlation fwd not slower than float32.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import argparse
 import torch
 
 import edgestereo_ops
-from edgestereo_ops.bench.timing import cpu_name, measure
+from edgestereo_ops.bench.timing import copy_gbps, cpu_name, measure
 
 DTYPES = (torch.float32, torch.bfloat16, torch.float16)
 
@@ -38,6 +38,14 @@ def cases(quick: bool):
     ]
 
 
+def forward_bytes(fn, args) -> int:
+    """Bytes a forward must move: its inputs read and its output written once."""
+    with torch.no_grad():
+        out = fn(*args)
+    outs = out if isinstance(out, tuple) else (out,)
+    return sum(t.numel() * t.element_size() for t in (*args, *outs))
+
+
 def timings(fn, inputs, dtype, reps):
     args = [t.to(dtype) for t in inputs]
     with torch.no_grad():
@@ -50,7 +58,7 @@ def timings(fn, inputs, dtype, reps):
         o = fn(*leaves)
         torch.autograd.grad(o[0] if isinstance(o, tuple) else o, leaves, grad)
 
-    return fwd, measure(step, reps=reps).median_ms
+    return fwd, measure(step, reps=reps).median_ms, forward_bytes(fn, args)
 
 
 def main(argv=None) -> int:
@@ -58,16 +66,19 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="1/4 of the sizes")
     p.add_argument("--reps", type=int, default=7)
     args = p.parse_args(argv)
+    gbps = copy_gbps()
     print(f"CPU: {cpu_name()}; {torch.get_num_threads()} threads; SIMD path {edgestereo_ops.cpu_capability()}; "
-          f"half types: {'interim (float32 kernel between conversions)' if torch.bfloat16 not in edgestereo_ops._precision.NATIVE_DTYPES['disparity_warp'] else 'native kernels'}\n")
-    print("| op | dtype | fwd ms | x float32 | fwd+bwd ms | x float32 |\n|---|---|---|---|---|---|")
+          f"1 GiB copy {gbps:.1f} GB/s (read + write)\n")
+    print("| op | dtype | fwd ms | x float32 | fwd copy bound ms | fwd / bound | fwd+bwd ms | x float32 |\n"
+          "|---|---|---|---|---|---|---|---|")
     for name, fn, inputs in cases(args.quick):
         base = None
         for dtype in DTYPES:
-            fwd, both = timings(fn, inputs, dtype, args.reps)
+            fwd, both, nbytes = timings(fn, inputs, dtype, args.reps)
             base = base or (fwd, both)
+            bound = nbytes / (gbps * 1e9) * 1e3
             print(f"| {name} | {str(dtype).removeprefix('torch.')} | {fwd:,.2f} | {fwd / base[0]:.2f}x | "
-                  f"{both:,.2f} | {both / base[1]:.2f}x |", flush=True)
+                  f"{bound:,.2f} | {fwd / bound:.2f}x | {both:,.2f} | {both / base[1]:.2f}x |", flush=True)
     return 0
 
 

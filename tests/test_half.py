@@ -6,10 +6,13 @@ each gradient is rounded once, to nearest, to the half type. So against the floa
 reference on the same (converted) inputs:
 
 - the reference in a half type is that float32 result rounded: bitwise equal;
-- the native op (for now the float32 kernel between conversions) is within the half
-  type's unit roundoff u of each element (bfloat16 2^-8, float16 2^-11), plus the
-  float32 kernel's own distance from the reference (the "scaled" float32 tolerance of
-  conftest) and, for float16, half its smallest subnormal (2^-25).
+- the native kernel in a half type is the float32 kernel's result on the same values,
+  rounded once: equal values (the kernels load half into float32 registers and round
+  on store; csrc/simd/convert.h), on every path;
+- so the native op is within the half type's unit roundoff u of each element (bfloat16
+  2^-8, float16 2^-11) of the reference, plus the float32 kernel's own distance from the
+  reference (the "scaled" float32 tolerance of conftest) and, for float16, half its
+  smallest subnormal (2^-25).
 """
 from __future__ import annotations
 
