@@ -6,7 +6,8 @@ benchmark report's sizes, native kernels on the active SIMD path, median ms:
 The kernels take the half types themselves (csrc/simd/convert.h: half in memory, float32
 in registers), so the memory-bound ops move half the bytes. Each forward row also gives
 its copy bound: the bytes it must move (inputs read, output written) at the bandwidth of a
-1 GiB copy measured in the same run. The issue's targets: bfloat16 warp fwd and residual
+1 GiB copy measured in the same run. The warp runs on the report's three disparity kinds
+(edgestereo_ops.bench.warp: constant, smooth, rough). The issue's targets: bfloat16 warp fwd and residual
 correlation fwd <= 0.6x float32, main correlation fwd not slower than float32.
 """
 from __future__ import annotations
@@ -17,6 +18,8 @@ import torch
 
 import edgestereo_ops
 from edgestereo_ops.bench.timing import copy_gbps, cpu_name, measure
+from edgestereo_ops.bench.warp import DISPARITY_KINDS
+from edgestereo_ops.bench.warp import make_inputs as make_warp_inputs
 
 DTYPES = (torch.float32, torch.bfloat16, torch.float16)
 
@@ -32,7 +35,8 @@ def cases(quick: bool):
          lambda a, b: edgestereo_ops.correlation1d(a, b, 96), (rand(1, 128, h // 2, w // 2), rand(1, 128, h // 2, w // 2))),
         (f"correlation residual (C=32, {h}x{w}, -10..10)",
          lambda a, b: edgestereo_ops.correlation1d(a, b, 10, -10), (rand(1, 32, h, w), rand(1, 32, h, w))),
-        (f"warp (C=32, {h}x{w})", edgestereo_ops.disparity_warp, (rand(1, 32, h, w), disparity)),
+        *[(f"warp (C=32, {h}x{w}, {kind} disparity)", edgestereo_ops.disparity_warp,
+           tuple(t.detach() for t in make_warp_inputs(32, h, w, kind=kind)[:2])) for kind in DISPARITY_KINDS],
         (f"smoothness ({h}x{w})", edgestereo_ops.edge_aware_smoothness,
          (disparity, torch.rand(1, 1, h, w, generator=g))),
     ]

@@ -63,9 +63,9 @@ inline float fp16_to_float(fp16 h) {
 
 // Rounded to nearest even; NaN -> 0x7fc0 (as c10::BFloat16).
 inline bf16 float_to_bf16(float v) {
-  if (v != v) return bf16{0x7fc0};
   const uint32_t u = float_bits(v);
-  return bf16{uint16_t((u + 0x7fffu + ((u >> 16) & 1u)) >> 16)};
+  const uint16_t r = uint16_t((u + 0x7fffu + ((u >> 16) & 1u)) >> 16);
+  return bf16{v != v ? uint16_t(0x7fc0) : r};  // (a select, not a branch)
 }
 // Rounded to nearest even (as c10::Half and F16C's vcvtps2ph): |v| from 65520 up is
 // inf, NaN a quiet NaN. Normal results by adding the rounding increment to the

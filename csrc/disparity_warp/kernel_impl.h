@@ -558,13 +558,12 @@ void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
 template <class T, class S>
 void slope_lanes(const Rows<T>& r, const Plan<T>& plan, const S* F, const S* g, T* gd,
                  int64_t xb, int64_t xe) {
-  using sv::to_compute;
   for (int64_t x = xb; x < xe; ++x) {
     T acc = r.first ? T(0) : gd[x];
     for (int64_t c = 0; c < r.C; ++c) {
       const int64_t row = r.start + c * r.HW;
-      acc += to_compute(g[row + x]) *
-             (plan.ga[x] * to_compute(F[row + plan.i0[x]]) + plan.gb[x] * to_compute(F[row + plan.i1[x]]));
+      acc += sv::to_compute(g[row + x]) * (plan.ga[x] * sv::to_compute(F[row + plan.i0[x]]) +
+                                           plan.gb[x] * sv::to_compute(F[row + plan.i1[x]]));
     }
     gd[x] = acc;
   }

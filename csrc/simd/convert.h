@@ -6,7 +6,7 @@
 // conversions get/put. For S == compute_t<S> it is Vec<T> itself.
 //
 // Rounding: the scalar conversions of csrc/half.h (exact widening; rounding to nearest
-// even, as torch's own conversions). The vector paths give bitwise the scalar results:
+// even, as torch's own conversions). The vector paths give bitwise the same results:
 // - avx2: F16C vcvtph2ps / vcvtps2ph for fp16, 16-bit shifts with the rounding
 //   increment in integer lanes for bf16;
 // - avx512 (AVX512F only: vcvtph2ps / vcvtps2ph zmm, vpmovdw), UNVERIFIED: compiled
@@ -20,8 +20,29 @@ namespace ES_ISA_NS {
 namespace {
 
 using ::edgestereo::compute_t;
-using ::edgestereo::from_compute;
-using ::edgestereo::to_compute;
+
+// Scalars (row ends, the scalar code of the kernels): csrc/half.h's conversions, but
+// float16 through F16C's one-lane vcvtph2ps / vcvtps2ph on the x86 paths (the software
+// conversion's branches cost more than the rest of a scalar warp tap).
+inline float to_compute(float v) { return v; }
+inline double to_compute(double v) { return v; }
+inline float to_compute(bf16 h) { return bf16_to_float(h); }
+#if ES_ISA == ES_ISA_AVX2 || ES_ISA == ES_ISA_AVX512
+inline float to_compute(fp16 h) { return _cvtsh_ss(h.bits); }
+#else
+inline float to_compute(fp16 h) { return fp16_to_float(h); }
+#endif
+
+template <class S>
+inline S from_compute(compute_t<S> v) {
+  return ::edgestereo::from_compute<S>(v);
+}
+#if ES_ISA == ES_ISA_AVX2 || ES_ISA == ES_ISA_AVX512
+template <>
+inline fp16 from_compute<fp16>(float v) {
+  return fp16{static_cast<uint16_t>(_cvtss_sh(v, _MM_FROUND_TO_NEAREST_INT))};
+}
+#endif
 
 // Whole vectors of a 16-bit type: lanes [0, N) from / to p.
 #if ES_ISA == ES_ISA_AVX2
@@ -70,14 +91,14 @@ inline void stream_vec(fp16* p, __m512 v) { _mm256_stream_si256(reinterpret_cast
 template <class S>
 inline typename Vec<float>::R load_vec(const S* p) {
   alignas(64) float t[Vec<float>::N];
-  for (int l = 0; l < Vec<float>::N; ++l) t[l] = to_compute(p[l]);
+  for (int l = 0; l < Vec<float>::N; ++l) t[l] = simd::ES_ISA_NS::to_compute(p[l]);
   return Vec<float>::load(t);
 }
 template <class S>
 inline void store_vec(S* p, typename Vec<float>::R v) {
   alignas(64) float t[Vec<float>::N];
   Vec<float>::store(t, v);
-  for (int l = 0; l < Vec<float>::N; ++l) p[l] = from_compute<S>(t[l]);
+  for (int l = 0; l < Vec<float>::N; ++l) p[l] = simd::ES_ISA_NS::from_compute<S>(t[l]);
 }
 template <class S>
 inline void stream_vec(S* p, typename Vec<float>::R v) {
@@ -95,8 +116,9 @@ struct Io {
   static constexpr bool kNative = std::is_same<S, T>::value;  // no conversion
   static constexpr int64_t kBytes = int64_t(N) * int64_t(sizeof(S));  // one vector in memory
 
-  static T get(S v) { return to_compute(v); }
-  static S put(T v) { return from_compute<S>(v); }
+  // (Qualified: argument-dependent lookup would also find csrc/half.h's.)
+  static T get(S v) { return simd::ES_ISA_NS::to_compute(v); }
+  static S put(T v) { return simd::ES_ISA_NS::from_compute<S>(v); }
 
   static R loadu(const S* p) {
     if constexpr (kNative) {
