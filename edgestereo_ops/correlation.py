@@ -56,8 +56,8 @@ def correlation1d(
             computed and accumulated in float32 (the inputs converted exactly), each
             output and gradient element rounded once to nearest even to the inputs'
             dtype (the native kernels load half values into float32 registers and
-            round each result once on store, so they agree with the reference to the
-            float32 kernel's own tolerance). Under ``torch.autocast("cpu")``
+            round each result once on store: bitwise the float32 kernel's result on the
+            converted inputs, rounded). Under ``torch.autocast("cpu")``
             float32/half inputs run in bfloat16 and the output is bfloat16
             (:mod:`edgestereo_ops._precision`).
         right: ``Tensor[B, C, H, W]``, same shape, dtype and device as ``left``.

@@ -120,7 +120,7 @@ def test_half_awkward_shapes(dtype):
 # The kernels load half values into float32 registers (exactly), compute as the float32
 # kernel does and round each stored element once: a half result must be bitwise the
 # float32 kernel's result on the converted inputs, rounded to the half type by torch
-# (forward and gradients). Shapes that reach every code path of the kernels: the
+# (forward and gradients; NaN payloads aside). Shapes that reach every code path of the kernels: the
 # correlation's narrow and diagonal forwards, stride > 1, groups, one and two channel
 # vectors per backward tile, width below the range; the warp's window and scalar
 # blocks (smooth and rough disparities), channel groups of the disparity gradient
@@ -188,11 +188,14 @@ def _half_and_float32(fn_half, fn32, args, grad_inputs, dtype):
                                                          torch.float32, dtype)
 
 
-def _assert_bits(got, want):
-    """Equal values, NaN where want is NaN (the sign of a zero aside: the kernels' sums
-    start from +0, so -0 * 1 comes out as +0)."""
+def _assert_bits(got, want, signed_zeros=True):
+    """Bitwise equal, NaN where want is NaN (any payload); signed_zeros=False: equal
+    values (-0 == +0)."""
     assert got.dtype == want.dtype and got.shape == want.shape
     torch.testing.assert_close(got, want, rtol=0, atol=0, equal_nan=True)
+    if signed_zeros:
+        nan = torch.isnan(want.float())
+        assert torch.equal(got.view(torch.int16)[~nan], want.view(torch.int16)[~nan])
 
 
 @pytest.mark.parametrize("dtype", HALF)
@@ -230,15 +233,21 @@ def test_kernel_conversions_round_as_torch(dtype, isa):
     patterns = torch.arange(-32768, 32768, dtype=torch.int32).to(torch.int16).view(dtype)
     left = patterns.reshape(1, 1, 256, 256)
     shuffled = patterns[torch.randperm(65536, generator=_g(11))].reshape(1, 1, 256, 256)
+    # (Zeros compare as values: the kernel's sum starts from +0, so -0 * 1 gives +0.)
     for right in (torch.ones_like(left), shuffled):
-        _assert_bits(edgestereo_ops.correlation1d(left, right, 0), (left.float() * right.float()).to(dtype))
+        _assert_bits(edgestereo_ops.correlation1d(left, right, 0), (left.float() * right.float()).to(dtype), False)
         # Odd width: the partial vectors at the row ends.
         l5, r5 = left[..., :251], right[..., :251]
-        _assert_bits(edgestereo_ops.correlation1d(l5, r5, 0), (l5.float() * r5.float()).to(dtype))
+        _assert_bits(edgestereo_ops.correlation1d(l5, r5, 0), (l5.float() * r5.float()).to(dtype), False)
         grad_out = shuffled.flip(-1).reshape(1, 1, 1, 256, 256)
         grad_left, _ = torch.ops.edgestereo_ops.correlation1d_backward(
             grad_out, left, right, 0, 0, 1, 1, True, False)
-        _assert_bits(grad_left, (grad_out[:, 0].float() * right.float()).to(dtype))
+        _assert_bits(grad_left, (grad_out[:, 0].float() * right.float()).to(dtype), False)
+    # Every non-zero pattern comes back bitwise through right = 1.
+    nonzero = left.float() != 0
+    out = edgestereo_ops.correlation1d(left, torch.ones_like(left), 0)
+    nan = torch.isnan(left.float())
+    assert torch.equal(out.view(torch.int16)[nonzero & ~nan], left.view(torch.int16)[nonzero & ~nan])
 
 
 @pytest.mark.parametrize("dtype", HALF)
