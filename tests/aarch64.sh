@@ -90,7 +90,9 @@ assert edgestereo_ops.__file__.startswith(os.environ["ES_SRC"]), edgestereo_ops.
 EOF
 )
 status=0
+# test_half's model test needs the train extra (Pillow), which the aarch64 site lacks.
 (cd "$src" && "${py[@]}" -m pytest -q -p no:cacheprovider -m "not slow" \
-  tests/test_correlation.py tests/test_warp.py tests/test_smoothness.py "$@") || status=$?
+  tests/test_correlation.py tests/test_warp.py tests/test_smoothness.py tests/test_half.py \
+  --deselect tests/test_half.py::test_edgestereo_forward_backward_under_autocast "$@") || status=$?
 echo "aarch64: finished in $(( $(date +%s) - start )) s"
 exit $status

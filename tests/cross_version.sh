@@ -58,7 +58,9 @@ print(f"cross_version: torch {torch.__version__} runs edgestereo_ops built again
 EOF
 export EDGESTEREO_OPS_REQUIRE_NATIVE=1
 status=0
+# test_half's model test needs the train extra (Pillow), which this venv does not have.
 "$venv/python" -m pytest -q -p no:cacheprovider tests/test_correlation.py tests/test_warp.py \
-  tests/test_smoothness.py tests/test_output_cache.py || status=$?
+  tests/test_smoothness.py tests/test_output_cache.py tests/test_half.py \
+  --deselect tests/test_half.py::test_edgestereo_forward_backward_under_autocast || status=$?
 echo "cross_version: finished in $(( $(date +%s) - start )) s"
 exit $status
