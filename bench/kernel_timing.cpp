@@ -6,7 +6,7 @@
 //
 //   g++ -std=c++17 -O3 -fno-math-errno -pthread -Icsrc -o /tmp/kernel_timing \
 //       bench/kernel_timing.cpp csrc/simd/kernels_portable.cpp csrc/simd/kernels_avx2.cpp
-//   /tmp/kernel_timing [threads] [reps]
+//   /tmp/kernel_timing [threads] [reps] [correlation|warp|warp-quick|smoothness] [name part]
 //
 // Prints one line per op, case and path: the median ms over the repetitions, the paths
 // taking turns within each repetition.
@@ -211,7 +211,17 @@ int main(int argc, char** argv) {
     for (const char* kind : {"constant", "smooth", "rough"}) add_warp(cases, 32, 544, 960, kind);
     add_warp(cases, 128, 272, 480, "smooth");
   }
+  if (sel == "warp-quick") {  // the quick sizes of the benchmark report
+    for (const char* kind : {"constant", "smooth", "rough"}) add_warp(cases, 32, 136, 240, kind);
+    for (const char* kind : {"constant", "smooth", "rough"}) add_warp(cases, 64, 68, 120, kind);
+  }
   if (sel.empty() || sel == "smoothness") add_smoothness(cases, 544, 960);
+  if (argc > 4) {  // only the cases whose name contains argv[4]
+    const std::string part(argv[4]);
+    cases.erase(std::remove_if(cases.begin(), cases.end(),
+                               [&](const Case& c) { return (c.op + " " + c.name).find(part) == std::string::npos; }),
+                cases.end());
+  }
   const es::Isa paths[] = {es::Isa::portable, es::Isa::avx2};
   std::printf("| op | case | portable ms | avx2 ms | avx2 / portable |\n|---|---|---|---|---|\n");
   for (const Case& c : cases) {

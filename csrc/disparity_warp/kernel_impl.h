@@ -137,6 +137,58 @@ inline void scatter_range(const Csr<T>& q, const T* g, T* gf, int64_t tb, int64_
   }
 }
 
+// The same ranges for C channel rows HW elements apart, channel-inner: a lane's plan
+// (two indices, two weights) or a target's CSR entries are loaded once for four
+// channels instead of once per channel (3 loads per output instead of 6 in the
+// forward). For the block paths' runs of blocks whose taps do not fit a window
+// (rough disparities). Each output sums the same terms in the same order as above.
+template <class T>
+inline void forward_range_rows(const Plan<T>& p, const T* F, T* out, int64_t HW, int64_t C,
+                               int64_t xb, int64_t xe) {
+  int64_t c = 0;
+  for (; c + 4 <= C; c += 4) {
+    const T *F0 = F + c * HW, *F1 = F0 + HW, *F2 = F1 + HW, *F3 = F2 + HW;
+    T *o0 = out + c * HW, *o1 = o0 + HW, *o2 = o1 + HW, *o3 = o2 + HW;
+    for (int64_t x = xb; x < xe; ++x) {
+      const int64_t a = p.i0[x], b = p.i1[x];
+      const T wa = p.wa[x], wb = p.wb[x];
+      const T v0 = wa * F0[a] + wb * F0[b], v1 = wa * F1[a] + wb * F1[b];
+      const T v2 = wa * F2[a] + wb * F2[b], v3 = wa * F3[a] + wb * F3[b];
+      o0[x] = v0;
+      o1[x] = v1;
+      o2[x] = v2;
+      o3[x] = v3;
+    }
+  }
+  for (; c < C; ++c) forward_range(p, F + c * HW, out + c * HW, xb, xe);
+}
+
+template <class T>
+inline void scatter_range_rows(const Csr<T>& q, const T* g, T* gf, int64_t HW, int64_t C,
+                               int64_t tb, int64_t te) {
+  int64_t c = 0;
+  for (; c + 4 <= C; c += 4) {
+    const T *g0 = g + c * HW, *g1 = g0 + HW, *g2 = g1 + HW, *g3 = g2 + HW;
+    T *f0 = gf + c * HW, *f1 = f0 + HW, *f2 = f1 + HW, *f3 = f2 + HW;
+    for (int64_t t = tb; t < te; ++t) {
+      T a0 = T(0), a1 = T(0), a2 = T(0), a3 = T(0);
+      for (int64_t e = q.off[t], e1 = q.off[t + 1]; e < e1; ++e) {
+        const int64_t x = q.src[e];
+        const T w = q.wt[e];
+        a0 += w * g0[x];
+        a1 += w * g1[x];
+        a2 += w * g2[x];
+        a3 += w * g3[x];
+      }
+      f0[t] = a0;
+      f1[t] = a1;
+      f2[t] = a2;
+      f3[t] = a3;
+    }
+  }
+  for (; c < C; ++c) scatter_range(q, g + c * HW, gf + c * HW, tb, te);
+}
+
 // ---------------------------------------------------------------------------
 // A window of 2L elements of a row starting at `base`; `avail` of them are inside it.
 struct Window {
@@ -467,10 +519,7 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
       // range's own work there.
       int64_t ke = k + 1;
       while (ke < nblk && blocks[ke].win.n < 0) ++ke;
-      for (int64_t c = 0; c < r.C; ++c) {
-        const int64_t row = r.start + c * r.HW;
-        forward_range(plan, F + row, out + row, x, ke * L);
-      }
+      forward_range_rows(plan, F + r.start, out + r.start, r.HW, r.C, x, ke * L);
       k = ke - 1;
     } else if (blk.win.avail == 2 * L) {
       forward_block<V, true, kStream>(r, blk, F, out, x);
@@ -478,10 +527,7 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
       forward_block<V, false, kStream>(r, blk, F, out, x);
     }
   }
-  for (int64_t c = 0; c < r.C; ++c) {
-    const int64_t row = r.start + c * r.HW;
-    forward_range(plan, F + row, out + row, nblk * L, r.W);
-  }
+  forward_range_rows(plan, F + r.start, out + r.start, r.HW, r.C, nblk * L, r.W);
 }
 
 template <class T>
@@ -540,11 +586,31 @@ void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
   V::storeu(gd + x, acc);
 }
 
-// The same sums for lanes [xb, xe) in scalar code (blocks whose taps do not fit, tail).
+// The same sums for lanes [xb, xe) in scalar code (blocks whose taps do not fit, tail),
+// four lanes at a time: each lane's sum over c = 0, 1, ... is one chain of dependent
+// FMAs, so one lane at a time runs at the FMA latency; four chains overlap.
 template <class T>
 void slope_lanes(const Rows<T>& r, const Plan<T>& plan, const T* F, const T* g, T* gd,
                  int64_t xb, int64_t xe) {
-  for (int64_t x = xb; x < xe; ++x) {
+  int64_t x = xb;
+  for (; x + 4 <= xe; x += 4) {
+    int64_t a[4], b[4];
+    T ga[4], gb[4], acc[4];
+    for (int j = 0; j < 4; ++j) {
+      a[j] = plan.i0[x + j];
+      b[j] = plan.i1[x + j];
+      ga[j] = plan.ga[x + j];
+      gb[j] = plan.gb[x + j];
+      acc[j] = r.first ? T(0) : gd[x + j];
+    }
+    for (int64_t c = 0; c < r.C; ++c) {
+      const T* Fr = F + r.start + c * r.HW;
+      const T* gr = g + r.start + c * r.HW + x;
+      for (int j = 0; j < 4; ++j) acc[j] += gr[j] * (ga[j] * Fr[a[j]] + gb[j] * Fr[b[j]]);
+    }
+    for (int j = 0; j < 4; ++j) gd[x + j] = acc[j];
+  }
+  for (; x < xe; ++x) {
     T acc = r.first ? T(0) : gd[x];
     for (int64_t c = 0; c < r.C; ++c) {
       const int64_t row = r.start + c * r.HW;
@@ -606,30 +672,21 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
   constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
-  // Runs of blocks that take the scalar code (rough disparities) go in one range per
-  // channel, as in the forward; kd / kf: the blocks done so far by either gradient.
-  int64_t kd = 0, kf = 0;
+  // Runs of blocks that take the scalar code (rough disparities) go in one range for
+  // the group's channels, as in the forward; kf: the blocks done so far. (The
+  // disparity gradient of such blocks and of the tail is slope_rest's, over all
+  // channels at once.)
+  int64_t kf = 0;
   for (int64_t k = 0; k < nblk; ++k) {
     const int64_t x = k * L;
-    if (gd && k >= kd) {
-      if (taps[k].win.n < 0) {
-        kd = k + 1;
-        while (kd < nblk && taps[kd].win.n < 0) ++kd;
-        slope_lanes(r, sc.plan, p.features, p.grad_out, gd, x, kd * L);
-      } else {
-        slope_block<V>(r, sc.plan, taps[k], p.features, p.grad_out, gd, x);
-      }
-    }
+    if (gd && taps[k].win.n >= 0) slope_block<V>(r, sc.plan, taps[k], p.features, p.grad_out, gd, x);
     if (p.grad_features && k >= kf) {
       const Window& win = sc.wins[k];
       T* gf = p.grad_features;
       if (win.n < 0) {
         kf = k + 1;
         while (kf < nblk && sc.wins[kf].n < 0) ++kf;
-        for (int64_t c = 0; c < r.C; ++c) {
-          const int64_t row = r.start + c * r.HW;
-          scatter_range(sc.csr, p.grad_out + row, gf + row, x, kf * L);
-        }
+        scatter_range_rows(sc.csr, p.grad_out + r.start, gf + r.start, r.HW, r.C, x, kf * L);
       } else if (win.n == 0) {
         for (int64_t c = 0; c < r.C; ++c) V::storeu(gf + r.start + c * r.HW + x, V::zero());
       } else {
@@ -637,11 +694,29 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
       }
     }
   }
-  if (gd) slope_lanes(r, sc.plan, p.features, p.grad_out, gd, nblk * L, r.W);
-  for (int64_t c = 0; p.grad_features && c < r.C; ++c) {
-    const int64_t row = r.start + c * r.HW;
-    scatter_range(sc.csr, p.grad_out + row, p.grad_features + row, nblk * L, r.W);
+  if (p.grad_features) {
+    scatter_range_rows(sc.csr, p.grad_out + r.start, p.grad_features + r.start, r.HW, r.C,
+                       nblk * L, r.W);
   }
+}
+
+// The disparity gradient of the lanes backward_row_simd leaves out (blocks whose taps
+// do not fit, the row tail), over all of the row's channels: one pass over the plan
+// and one load and store of each sum, not one per group.
+template <class V>
+void slope_rest(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
+                const TapBlock<V>* taps, const typename V::T* F, const typename V::T* g,
+                typename V::T* gd) {
+  constexpr int L = V::N;
+  const int64_t nblk = r.W / L;
+  for (int64_t k = 0; k < nblk; ++k) {
+    if (taps[k].win.n >= 0) continue;
+    int64_t ke = k + 1;
+    while (ke < nblk && taps[ke].win.n < 0) ++ke;
+    slope_lanes(r, plan, F, g, gd, k * L, ke * L);
+    k = ke - 1;
+  }
+  slope_lanes(r, plan, F, g, gd, nblk * L, r.W);
 }
 
 template <class T>
@@ -676,6 +751,7 @@ void backward(const Shape& s, const Pointers<T>& p, void* scratch, int64_t begin
           backward_row_simd<V, false>(rg, sc, p, gd);
         }
       }
+      if (gd) slope_rest<V>(r, sc.plan, static_cast<const TapBlock<V>*>(sc.taps), p.features, p.grad_out, gd);
     } else {
       plan_row(s, disp, sc.plan, static_cast<T*>(nullptr));
       if (need_f) plan_csr(sc.plan, W, sc.csr);
