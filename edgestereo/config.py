@@ -13,7 +13,7 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
 - ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
   (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``, ``embed_edge``, ``stem``,
-  ``input_norm``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
+  ``input_norm``, ``head_relu``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
   ``pretrained_stem`` (an ImageNet ResNet-50 file);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
@@ -75,7 +75,8 @@ def _stage(iterations, batch_size, lr, weight_decay, **extra):
 DEFAULTS: dict = {
     "seed": 0,
     "model": {"preset": "full", "pyramid": None, "max_disp": None, "use_edge": None, "width": None,
-              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "pretrained_stem": None},
+              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "head_relu": None,
+              "pretrained_stem": None},
     "data": {
         "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
         "edge": {"name": "mix", "parts": {
@@ -115,7 +116,7 @@ DEFAULTS: dict = {
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
-MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm")
+MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm", "head_relu")
 
 
 def config_names() -> list[str]:

@@ -145,7 +145,7 @@ def checks() -> dict:
         "model.max_disp": nullable(integer(0)), "model.use_edge": nullable(boolean),
         "model.width": nullable(number(0, strict=True)), "model.blocks": nullable(ints(4, 1)),
         "model.embed_edge": nullable(boolean), "model.stem": nullable(choice(*STEMS)),
-        "model.input_norm": nullable(choice(*INPUT_NORMS)), "model.pretrained_stem": nullable(path_string),
+        "model.input_norm": nullable(choice(*INPUT_NORMS)), "model.head_relu": nullable(boolean), "model.pretrained_stem": nullable(path_string),
         "data.crop": nullable(ints(2, 1)), "data.scale_range": nullable(interval()),
         "data.color_shift": number(0), "data.contrast_range": nullable(interval()),
         "data.workers": integer(0), "data.constant_pairs": integer(1),

@@ -31,6 +31,8 @@ model:
   stem: null                      # null = deep: conv1_1..conv1_3 of Table 1 (PSPNet's deep-stem ResNet-50)
   input_norm: null                # null = imagenet with pretrained_stem, else none [ours: what the
                                   # PyTorch ImageNet weights expect; the paper does not say]
+  head_relu: null                 # null = the preset's: true (disp_conv6 with its ReLU, Table 1 [paper]);
+                                  # false in small [ours: the ReLU capped its 8-channel coarse head]
   pretrained_stem: null           # [paper: "the ResNet-50 model pre-trained on ImageNet"] a file you give:
                                   # a deep-stem ResNet-50 (e.g. hszhao/semseg's resnet50_v2.pth) for
                                   # conv1_1..conv4_6; torchvision's needs stem: resnet (not Table 1's).

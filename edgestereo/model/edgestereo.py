@@ -64,8 +64,9 @@ TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 
 # three stages in about an hour on 2 CPU cores. A quarter of the channels, a second
 # bottleneck in res4 (the deepest full-width stage: +10 % parameters, +4 % step time measured),
 # displacements 0..48 at 1/2 resolution, i.e. disparities up to 96 px at full resolution.
-# 1,555,088 parameters; one training step at 256 x 512 in the benchmark report.
-SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1))
+# 1,555,088 parameters; one training step at 256 x 512 in the benchmark report. ``head_relu=False``:
+# its 8-channel coarse head without the ReLU that capped it (see :mod:`.encoder_decoder`).
+SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1), head_relu=False)
 PRESETS = {"tiny": TINY, "small": SMALL}
 
 
@@ -73,7 +74,7 @@ def preset_config(name: str, **overrides) -> dict:
     """The keyword arguments of preset ``name`` (:data:`PRESETS`: "tiny", "small"), with ``overrides``."""
     if name not in PRESETS:
         raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
-    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm"}
+    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm", "head_relu"}
     if unknown:
         raise TypeError(f"{name}_config: unknown argument(s) {sorted(unknown)}")
     return {**PRESETS[name], **overrides}
@@ -128,7 +129,9 @@ class Stem(nn.Module):
         return x
 
 
-def _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm):
+def _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu=True):
+    if not isinstance(head_relu, bool):
+        raise TypeError(f"head_relu: expected a bool, got {type(head_relu).__name__}")
     if pyramid not in PYRAMIDS:
         raise ValueError(f"pyramid: expected one of {tuple(PYRAMIDS)}, got {pyramid!r}")
     if isinstance(max_disp, bool) or not isinstance(max_disp, int) or max_disp < 0:
@@ -206,7 +209,9 @@ class EdgeStereo(nn.Module):
     branch's conv2..conv4 use the first three), the ``stem`` ("deep", Table 1's, or "resnet",
     torchvision's, see :class:`Stem`), ``input_norm`` ("none": images in [0, 1] go in as they
     are; "imagenet": ``(x - mean) / std`` with ImageNet's statistics, what ImageNet weights
-    expect) and correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
+    expect), ``head_relu`` (the ReLU of the coarse head's ``disp_conv6``, Table 1's; ``False`` in
+    the ``small`` preset, see :mod:`.encoder_decoder`; checkpoints written before the argument
+    existed had it) and correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
 
     ``forward(left, right)``: ``Tensor[B, 3, H, W]`` x 2 (any H, W) -> dict:
 
@@ -225,12 +230,13 @@ class EdgeStereo(nn.Module):
 
     def __init__(self, pyramid: str = "RP_4", max_disp: int = 96, use_edge: bool = True,
                  width: float = 1.0, blocks=(3, 4, 6, 3), embed_edge: bool | None = None,
-                 stem: str = "deep", input_norm: str = "none", ops: str = "native"):
+                 stem: str = "deep", input_norm: str = "none", head_relu: bool = True, ops: str = "native"):
         super().__init__()
         embed_edge = use_edge if embed_edge is None else embed_edge
-        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm)
+        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu)
         self.config = dict(pyramid=pyramid, max_disp=max_disp, use_edge=use_edge, width=width,
-                           blocks=blocks, embed_edge=embed_edge, stem=stem, input_norm=input_norm)
+                           blocks=blocks, embed_edge=embed_edge, stem=stem, input_norm=input_norm,
+                           head_relu=head_relu)
         self._ops = registry.check_backend(ops)
         coarsest = PYRAMIDS[pyramid]
         self.scales = [coarsest >> i for i in range(coarsest.bit_length())]  # e.g. [4, 2, 1]
@@ -246,7 +252,7 @@ class EdgeStereo(nn.Module):
         self.edge = EdgeBranch(width, blocks[:3], c, self.stem.tap) if use_edge else None
         self.matching = MatchingModule(ops, max_disp, embed_edge, width, in_channels=c)
         self.encoder = Encoder(self.matching.out_channels, width, blocks)
-        self.decoder = Decoder(coarsest, width)
+        self.decoder = Decoder(coarsest, width, head_relu)
         for s in self.residual_scales:
             self.add_module(f"rp{s}", ResidualStep(s, ops, width, in_channels=c))
         self.cascade = CascadeRefinement(ops, width, in_channels=c) if pyramid == "cascade" else None
@@ -361,7 +367,8 @@ class EdgeStereo(nn.Module):
     def extra_repr(self):
         c = self.config
         extra = "".join(f", {k}={c[k]!r}" for k, default in (("embed_edge", c["use_edge"]), ("stem", "deep"),
-                                                              ("input_norm", "none")) if c[k] != default)
+                                                              ("input_norm", "none"), ("head_relu", True))
+                        if c[k] != default)
         return (f"pyramid={c['pyramid']!r}, max_disp={c['max_disp']}, use_edge={c['use_edge']}, "
                 f"width={c['width']}, blocks={c['blocks']}{extra}, ops={self.ops!r}")
 

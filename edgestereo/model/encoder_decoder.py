@@ -9,6 +9,14 @@ Decoder: as many ``disp_deconv*`` as it takes to reach the pyramid's coarsest sc
 ``disp_deconv1``; RP_8: none), then ``disp_conv6`` 3x3 to 32 channels and
 ``disp_{s}`` 3x3 32/1 (no BN/ReLU), the initial disparity at 1/s, in pixels of 1/s.
 
+``head_relu=False`` [ours] drops the ReLU of ``disp_conv6`` (conv + BN only): the initial
+disparity is then an affine map of the BN'd features instead of ``bias + sum_c w_c relu(h_c)``.
+With few channels (8 in the ``small`` preset) that sum can settle with every ``w_c < 0``, after
+which the output can never exceed the bias, and no gradient can lift it: the shipped ``small``
+weights of 2026-12-17 predict at most their bias (20.6 px) at 1/4 on scenes up to 96 px, and an
+overfit run on constant shifts stalled at exactly its bias for every shift above it
+(``bench/overfit.py``, docs/training_small.md).
+
 Without a residual pyramid (Table 3's no_RP, and the first network of cascade) the decoder
 "consists of 3 deconvolutional blocks and 1 convolutional layer to produce a full-size
 disparity map": ``disp_deconv1`` 512/256, ``disp_deconv2`` 256/128, ``disp_deconv3`` 128/32
@@ -48,7 +56,7 @@ class Decoder(nn.Module):
     """``disp_conv5_4`` ``Tensor[B, 512 w, H, W]`` (1/8) -> initial disparity
     ``Tensor[B, 1, 8 H / s, 8 W / s]`` at 1/s, ``s = coarsest`` (1, 2, 4 or 8; 1 is no_RP's)."""
 
-    def __init__(self, coarsest: int, width: float = 1.0):
+    def __init__(self, coarsest: int, width: float = 1.0, head_relu: bool = True):
         super().__init__()
         s = lambda c: scaled(c, width)  # noqa: E731
         chans = [512, 256, 128, 32]  # channels at 1/8, 1/4, 1/2 (Table 1), 1 (no_RP, ours)
@@ -60,6 +68,8 @@ class Decoder(nn.Module):
             self.names.append(name)
         if coarsest > 1:
             self.disp_conv6 = ConvBlock(s(chans[n_deconv]), s(32))
+            if not head_relu:
+                self.disp_conv6[2] = nn.Identity()
             self.names.append("disp_conv6")
         self.add_module(f"disp_{coarsest}", ConvBlock(s(32), 1, plain=True))
         self.names.append(f"disp_{coarsest}")
