@@ -73,7 +73,7 @@ def test_paper_yaml_is_the_defaults():
     assert cfg["data"]["crop"] == [321, 513] and cfg["data"]["scale_range"] == [0.5, 2.0]
     assert cfg["loss"]["weights_r"] == [0.6, 0.8, 1.0] and cfg["loss"]["weights_sm"] == [0.06, 0.08, 0.1]
     assert model_config(cfg) == dict(pyramid="RP_4", max_disp=96, use_edge=True, width=1.0, blocks=[3, 4, 6, 3],
-                                     embed_edge=True, stem="deep", input_norm="none")
+                                     embed_edge=True, stem="deep", input_norm="none", head_relu=True)
 
 
 def test_paper_yaml_is_the_papers_recipe():
