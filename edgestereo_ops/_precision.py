@@ -37,16 +37,9 @@ NATIVE_DTYPES: dict[str, tuple[torch.dtype, ...]] = {
     "edge_aware_smoothness": DTYPES,
 }
 
-# The ops that run in bfloat16 under autocast once their kernels take it (the others, in
+# The ops that run in bfloat16 under autocast (the others, in
 # float32): the memory-bound feature ops, where half the bytes is up to half the time.
 LOWER_PRECISION_UNDER_AUTOCAST = frozenset({"correlation1d", "disparity_warp"})
-
-
-def kernel_dtype(op: str, dtype: torch.dtype) -> torch.dtype:
-    """The dtype the native kernel of ``op`` runs for inputs of ``dtype``: ``dtype`` where
-    the kernels take it, else float32 (the half types, converted). Every op's kernels take
-    every dtype of :data:`DTYPES` now; kept for an op added with fewer."""
-    return dtype if dtype in NATIVE_DTYPES[op] else torch.float32
 
 
 def autocast_dtype(op: str) -> torch.dtype:
