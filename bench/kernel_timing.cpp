@@ -6,8 +6,10 @@
 //
 //   g++ -std=c++17 -O3 -fno-math-errno -pthread -Icsrc -o /tmp/kernel_timing \
 //       bench/kernel_timing.cpp csrc/simd/kernels_portable.cpp csrc/simd/kernels_avx2.cpp
-//   /tmp/kernel_timing [threads] [reps] [correlation|warp|warp-quick|smoothness] [name part]
+//   /tmp/kernel_timing [threads] [reps] [correlation|warp|warp-quick|smoothness] [name part] [avx2]
 //
+// With a fifth argument "avx2" only the avx2 path runs (for perf record, or A/B runs of two
+// builds of it).
 // Prints one line per op, case and path: the median ms over the repetitions, the paths
 // taking turns within each repetition.
 #include <algorithm>
@@ -222,19 +224,20 @@ int main(int argc, char** argv) {
                                [&](const Case& c) { return (c.op + " " + c.name).find(part) == std::string::npos; }),
                 cases.end());
   }
+  const bool avx2_only = argc > 5 && std::string(argv[5]) == "avx2";
   const es::Isa paths[] = {es::Isa::portable, es::Isa::avx2};
   std::printf("| op | case | portable ms | avx2 ms | avx2 / portable |\n|---|---|---|---|---|\n");
   for (const Case& c : cases) {
     std::vector<double> t[2];
-    for (int i = 0; i < 2; ++i) c.run(paths[i]);  // warm-up
+    for (int i = avx2_only; i < 2; ++i) c.run(paths[i]);  // warm-up
     for (int rep = 0; rep < reps; ++rep)
-      for (int i = 0; i < 2; ++i) {
+      for (int i = avx2_only; i < 2; ++i) {
         const auto t0 = std::chrono::steady_clock::now();
         c.run(paths[i]);
         t[i].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       }
-    double med[2];
-    for (int i = 0; i < 2; ++i) {
+    double med[2] = {0, 0};
+    for (int i = avx2_only; i < 2; ++i) {
       std::sort(t[i].begin(), t[i].end());
       med[i] = t[i][t[i].size() / 2];
     }

@@ -46,8 +46,8 @@ namespace sv = ::edgestereo::simd::ES_ISA_NS;
 #include "correlation1d/tuning.h"
 using Tune = Tuning<sv::kIsa>;
 
-inline int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
-inline int64_t max64(int64_t a, int64_t b) { return a > b ? a : b; }
+constexpr int64_t min64(int64_t a, int64_t b) { return a < b ? a : b; }
+constexpr int64_t max64(int64_t a, int64_t b) { return a > b ? a : b; }
 inline int64_t clamp64(int64_t v, int64_t lo, int64_t hi) { return v < lo ? lo : v > hi ? hi : v; }
 inline int64_t ceil_div(int64_t a, int64_t b) { return (a + b - 1) / b; }  // a >= 0, b > 0
 inline int64_t round_up(int64_t a, int64_t b) { return ceil_div(a, b) * b; }
@@ -174,6 +174,12 @@ void store_lanes(E* row, int64_t pos0, int64_t S, typename sv::Io<E>::R v, int n
     Io::V::store(t, v);
     for (int l = 0; l < n; ++l) row[pos0 + S * l] = Io::put(t[l]);
   }
+}
+
+// Vectors of the storage type E per 64-byte line (at least 1).
+template <class E>
+constexpr int64_t line_vectors() {
+  return max64(1, 64 / (int64_t(sv::Vec<sv::compute_t<E>>::N) * int64_t(sizeof(E))));
 }
 
 // Row (b, y) of plane c of a [B, Cx, H, W] tensor.
@@ -331,7 +337,9 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   Carver<T> cv;
   // (+4 rows: the tile prefetches 4 channels ahead)
   const int64_t o_ls = cv.take((cg + 4) * lp), o_rs = cv.take((cg + 4) * rp);
-  const int64_t o_sb = cv.take(2 * nt * N);
+  // x vectors per output line (see the x loop), two groups of them in SB
+  constexpr int64_t NV = line_vectors<E>(), P = NV * N;
+  const int64_t o_sb = cv.take(2 * NV * nt * N);
   T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
@@ -356,8 +364,8 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
                   Xp + N - 1 - jlo, RS + c * rp);
       }
       // out[k][x] of the x vector at x0 from its diagonals in sb; 0 where x - d_k is
-      // off the row. Called in slices during the next x vector's tiles, so the
-      // streamed stores drain while the FMAs run.
+      // off the row. Called in slices during the next pair's tiles, so the stores
+      // drain while the FMAs run.
       // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k), on the row
       // for l in [a0 + k - x0, e0 + k - x0) (hoisted: two divisions per vector cost
       // as much as the gather).
@@ -393,20 +401,33 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
             store_lanes(row0 + k * plane, r + S * x0, S, V::mul(sums(k, 0, N), scale), nx, stream_out);
         for (int64_t k = kf1; k < k_end; ++k) masked(k);
       };
-      for (int64_t x0 = 0; x0 < Xp; x0 += N) {
-        T* sb = SB + ((x0 / N) % 2) * nt * N;
-        const T* prev = SB + ((x0 / N + 1) % 2) * nt * N;
-        for (int64_t it = 0; it < ntiles; ++it) {
-          if (x0 > 0) emit(x0 - N, prev, it * D / ntiles, (it + 1) * D / ntiles);
-          const int64_t t0 = tmin + it * TT;
-          // Skip a tile whose right columns j' = x0 - t0 - i (+ lane) all lie off the row.
-          const int64_t jfirst = jb + S * (x0 - t0 - TT + 1);
-          const int64_t jlast = jb + S * (x0 - t0 + (direct ? N - 1 : 0));
-          if (jlast < 0 || jfirst >= W) continue;
-          tile(LS + x0, lp, RS + (x0 - t0 - jlo), rp, cg, sb + it * TT * N);
+      // The x vectors go in groups of NV, one 64-byte line of each plane (float on
+      // avx2: 2 vectors; bf16 / fp16: 4; see tuning.h): a group's tiles run while the
+      // previous group is written, plane by plane, its NV vectors back to back.
+      auto emit_group = [&](int64_t xa, const T* sbp, int64_t k_begin, int64_t k_end) {
+        for (int64_t k = k_begin; k < k_end; ++k)
+          for (int64_t h = 0; h < NV && xa + h * N < Xp; ++h) emit(xa + h * N, sbp + h * nt * N, k, k + 1);
+      };
+      for (int64_t x0 = 0; x0 < Xp; x0 += P) {
+        T* const cur = SB + ((x0 / P) % 2) * NV * nt * N;
+        const T* const prev = SB + ((x0 / P + 1) % 2) * NV * nt * N;
+        const int64_t nv = min64(NV, (Xp - x0) / N), slices = nv * ntiles;
+        for (int64_t h = 0; h < nv; ++h) {
+          const int64_t xa = x0 + h * N;
+          for (int64_t it = 0; it < ntiles; ++it) {
+            const int64_t sl = h * ntiles + it;
+            if (x0 > 0) emit_group(x0 - P, prev, sl * D / slices, (sl + 1) * D / slices);
+            const int64_t t0 = tmin + it * TT;
+            // Skip a tile whose right columns j' = xa - t0 - i (+ lane) all lie off the row.
+            const int64_t jfirst = jb + S * (xa - t0 - TT + 1);
+            const int64_t jlast = jb + S * (xa - t0 + (direct ? N - 1 : 0));
+            if (jlast < 0 || jfirst >= W) continue;
+            tile(LS + xa, lp, RS + (xa - t0 - jlo), rp, cg, cur + h * nt * N + it * TT * N);
+          }
         }
       }
-      emit(Xp - N, SB + ((Xp / N + 1) % 2) * nt * N, 0, D);
+      const int64_t xl = (Xp - 1) / P * P;  // the last group
+      emit_group(xl, SB + ((xl / P) % 2) * NV * nt * N, 0, D);
     }
   }
   sv::stream_fence();
@@ -468,40 +489,95 @@ void lanes_tile(const T* g, int64_t gstep, const T* rows, int64_t cpd, int64_t D
 template <class T>
 using LanesTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
 
+// The same sums stepped along the copy rows instead of the displacements (paths with
+// Tune::bwd_by_row): step m loads one copy row (CV vectors, used by all X columns)
+// and broadcasts, for column i, the G' value that pairs it, at g + m sm + i si:
+//     left:  row j' = x0 - (D - 1) + m, column x' = x0 + i, k = i + D - 1 - m
+//     right: row x' = j0 + m,           column j' = j0 + i, k = m - i
+// D + X - 1 steps; column i takes part in steps m with k in [0, D), i.e.
+// m - D + 1 <= i <= m, so the first and last X - 1 steps skip the columns outside
+// (never 0 times a copy value: an infinite input must not make a NaN where the
+// reference has no term). X CV accumulators, each FMA independent of the other
+// X CV - 1 of its step: enough chains to cover the FMA latency (Zen 3: 4 cycles, 2
+// per cycle) where the window tile's 3 x 2 are latency-bound. Per step: CV aligned
+// loads (vmovaps) and X broadcasts (vbroadcastss) for X CV FMAs (vfmadd231ps); no
+// window registers, so X can be twice as large.
+template <class T, int X, int CV>
+void rows_tile(const T* g, int64_t sm, int64_t si, const T* rows, int64_t cpd, int64_t D, T* out) {
+  using V = sv::Vec<T>;
+  using R = typename V::R;
+  constexpr int N = V::N;
+  R acc[X][CV];
+#pragma GCC unroll 16
+  for (int x = 0; x < X; ++x)
+#pragma GCC unroll 4
+    for (int v = 0; v < CV; ++v) acc[x][v] = V::zero();
+  auto step = [&](int64_t m, auto all) {
+    R w[CV];
+#pragma GCC unroll 4
+    for (int v = 0; v < CV; ++v) w[v] = V::load(rows + m * cpd + v * N);
+    const T* gm = g + m * sm;
+#pragma GCC unroll 16
+    for (int x = 0; x < X; ++x) {
+      if (!decltype(all)::value && (x > m || x + D <= m)) continue;
+      const R gb = V::bcast(gm + x * si);
+#pragma GCC unroll 4
+      for (int v = 0; v < CV; ++v) acc[x][v] = V::fmadd(gb, w[v], acc[x][v]);
+    }
+  };
+  const int64_t steps = D + X - 1, ramp = min64(X - 1, steps);
+  for (int64_t m = 0; m < ramp; ++m) step(m, std::false_type{});
+  for (int64_t m = X - 1; m < D; ++m) step(m, std::true_type{});
+  for (int64_t m = max64(D, X - 1); m < steps; ++m) step(m, std::false_type{});
+#pragma GCC unroll 16
+  for (int x = 0; x < X; ++x)
+#pragma GCC unroll 4
+    for (int v = 0; v < CV; ++v) V::store(out + x * cpd + v * N, acc[x][v]);
+}
+
 // A transposed result ot[q][c] (q < nq, c < cg) waiting to be written, times
 // scale, to the channel rows first_row + c * plane at positions pos0 + S q. It is
 // written in slices between the tiles of the next phase: a burst of streamed
 // stores stalls on the write bandwidth, spread out they drain while the FMAs run
 // (measured: the residual-size backward 11 % faster, the main size unchanged).
+// A block is NV N columns by N channels (NV transposes), so that each channel row
+// gets NV adjacent vectors: one whole 64-byte line (float on avx2: 2 vectors), which
+// a streaming store writes without a partial write-combining flush (Zen 3, see
+// tuning.h) and a plain store fills before the next row's line is touched.
 template <class T, class E>
 struct PendingStore {
-  const T* ot = nullptr;
+  static constexpr int N = sv::Vec<T>::N;
+  static constexpr int NV = static_cast<int>(line_vectors<E>());
+  static constexpr int BW = NV * N;  // columns per block
+  const T* ot = nullptr;  // rows [0, round_up(nq, BW)) readable
   E* first_row = nullptr;
   int64_t cpd = 0, nq = 0, cg = 0, plane = 0, pos0 = 0, S = 1;
   T scale = T(1);
   bool stream = false;
   int64_t q = 0, c0 = 0;  // next block
 
-  int64_t blocks() const {
-    constexpr int N = sv::Vec<T>::N;
-    return ot == nullptr ? 0 : ceil_div(nq, N) * ceil_div(cg, N);
-  }
-  // Writes up to n blocks of N columns by N channels.
+  int64_t blocks() const { return ot == nullptr ? 0 : ceil_div(nq, BW) * ceil_div(cg, N); }
+  // Writes up to n blocks.
   void step(int64_t n) {
     using V = sv::Vec<T>;
     using R = typename V::R;
-    constexpr int N = V::N;
     if (ot == nullptr) return;
     const R sc = V::set1(scale);
     for (; n > 0 && q < nq; --n) {
-      R v[N];
-      for (int e = 0; e < N; ++e) v[e] = V::load(ot + (q + e) * cpd + c0);
-      V::transpose(v);
-      const int cnt = static_cast<int>(min64(N, nq - q));
-      for (int64_t c = 0; c < N && c0 + c < cg; ++c)
-        store_lanes(first_row + (c0 + c) * plane, pos0 + S * q, S, V::mul(v[c], sc), cnt, stream);
+      R a[NV][N];
+      int cnt[NV];
+      for (int h = 0; h < NV; ++h) {
+        for (int e = 0; e < N; ++e) a[h][e] = V::load(ot + (q + h * N + e) * cpd + c0);
+        V::transpose(a[h]);
+        cnt[h] = static_cast<int>(clamp64(nq - q - h * N, 0, N));
+      }
+      for (int64_t c = 0; c < N && c0 + c < cg; ++c) {
+        E* const row = first_row + (c0 + c) * plane;
+        for (int h = 0; h < NV && cnt[h] > 0; ++h)
+          store_lanes(row, pos0 + S * (q + h * N), S, V::mul(a[h][c], sc), cnt[h], stream);
+      }
       c0 += N;
-      if (c0 >= cg) c0 = 0, q += N;
+      if (c0 >= cg) c0 = 0, q += BW;
     }
     if (q >= nq) ot = nullptr;
   }
@@ -517,10 +593,14 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
   // One channel vector per tile (and wider tiles) when the group fits in one.
   const bool one = cg <= N;
-  constexpr int X1 = Tune::lanes_x1, X2 = Tune::lanes_x2;
+  constexpr bool by_row = Tune::bwd_by_row;
+  constexpr int X1 = by_row ? Tune::rows_x1 : Tune::lanes_x1, X2 = by_row ? Tune::rows_x2 : Tune::lanes_x2;
   const int64_t X = one ? X1 : X2, CB = one ? N : 2 * N;
-  const LanesTileFn<T> tile_left = one ? &lanes_tile<T, X1, 1, -1> : &lanes_tile<T, X2, 2, -1>;
-  const LanesTileFn<T> tile_right = one ? &lanes_tile<T, X1, 1, 1> : &lanes_tile<T, X2, 2, 1>;
+  constexpr int L1 = Tune::lanes_x1, L2 = Tune::lanes_x2;
+  const LanesTileFn<T> tile_left = one ? &lanes_tile<T, L1, 1, -1> : &lanes_tile<T, L2, 2, -1>;
+  const LanesTileFn<T> tile_right = one ? &lanes_tile<T, L1, 1, 1> : &lanes_tile<T, L2, 2, 1>;
+  using RowsTileFn = void (*)(const T*, int64_t, int64_t, const T*, int64_t, int64_t, T*);
+  const RowsTileFn rows_fn = one ? &rows_tile<T, X1, 1> : &rows_tile<T, X2, 2>;
   const int64_t cpd = round_up(cg, CB);
   const int64_t xn_max = ceil_div(W, S);
   const int64_t xt_max = round_up(xn_max, X) + X;  // tiled columns of either gradient (+ slack)
@@ -528,7 +608,7 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   // G' columns x' in [wlo, whi) with wlo >= -shift and whi <= xt_max + shift + D.
   const int64_t span_max = xt_max + 2 * shift + D + N;
   const int64_t gpitch = odd_pitch<T>(span_max, N);
-  const int64_t ot_rows = round_up(xt_max, N);
+  const int64_t ot_rows = round_up(xt_max, PendingStore<T, E>::BW);  // whole blocks are read
   Carver<T> cv;
   const int64_t o_g = cv.take(D * gpitch), o_t = cv.take((xt_max + D + N) * cpd);
   const int64_t o_o = cv.take(ot_rows * cpd), o_o2 = cv.take(ot_rows * cpd);
@@ -578,14 +658,21 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
       if (p.grad_left && Xn > 0) {
         stage_t(p.right, jb - S * (D - 1), Xt + D - 1);  // j' in [-(D - 1), Xt)
         phase([&](int64_t x0, int64_t c0, T* out) {
-                tile_left(GR + (x0 - wlo), gpitch, CT + (x0 + D - 1) * cpd + c0, cpd, D, out);
+                if constexpr (by_row)
+                  rows_fn(GR + (x0 - wlo) + (D - 1) * gpitch, -gpitch, gpitch + 1, CT + x0 * cpd + c0, cpd, D,
+                          out);
+                else
+                  tile_left(GR + (x0 - wlo), gpitch, CT + (x0 + D - 1) * cpd + c0, cpd, D, out);
               },
               Xt, plane_row(p.grad_left, s, s.C, b, g * cg, y), Xn, r);
       }
       if (p.grad_right && jh > jl) {
         stage_t(p.left, r + S * jl, Jt + D - 1);  // x' in [jl, jl + Jt + D - 1)
         phase([&](int64_t j0, int64_t c0, T* out) {
-                tile_right(GR + (jl + j0 - wlo), gpitch + 1, CT + j0 * cpd + c0, cpd, D, out);
+                if constexpr (by_row)
+                  rows_fn(GR + (jl + j0 - wlo), gpitch + 1, -gpitch, CT + j0 * cpd + c0, cpd, D, out);
+                else
+                  tile_right(GR + (jl + j0 - wlo), gpitch + 1, CT + j0 * cpd + c0, cpd, D, out);
               },
               Jt, plane_row(p.grad_right, s, s.C, b, g * cg, y), jh - jl, jb + S * jl);
       }

@@ -10,6 +10,11 @@ struct Tuning {
   // X CV window registers).
   static constexpr int fwd_tt = sv::kRegisters - 4;
   static constexpr int lanes_x1 = sv::kRegisters / 2 - 1, lanes_x2 = sv::kRegisters / 4 - 1;
+  // Backward tiles stepped along the copy rows (rows_tile: X columns by 1 or 2 channel
+  // vectors, X CV accumulators + CV row registers + 1) instead of the displacements
+  // (lanes_tile). Off where it was not measured.
+  static constexpr bool bwd_by_row = false;
+  static constexpr int rows_x1 = sv::kRegisters - 3, rows_x2 = (sv::kRegisters - 3) / 2;
   // Largest band (D) run without the diagonals (see narrow_band): every band, where
   // no gather instruction exists.
   static constexpr int64_t narrow_fwd = int64_t(1) << 30;
@@ -28,6 +33,8 @@ template <>
 struct Tuning<::edgestereo::Isa::avx2> {
   static constexpr int fwd_tt = 12;
   static constexpr int lanes_x1 = 7, lanes_x2 = 3;
+  static constexpr bool bwd_by_row = true;
+  static constexpr int rows_x1 = 12, rows_x2 = 6;
   static constexpr int64_t narrow_fwd = 8;
   static constexpr int64_t stage_prefetch = 2;
   // Store policy on Zen 3 (AMD EPYC, family 25 model 1). A 32-byte vector is half a
@@ -49,6 +56,8 @@ template <>
 struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int fwd_tt = 28;
   static constexpr int lanes_x1 = 15, lanes_x2 = 7;
+  static constexpr bool bwd_by_row = false;  // (not measured on an AVX-512 CPU)
+  static constexpr int rows_x1 = 28, rows_x2 = 14;
   static constexpr int64_t narrow_fwd = 16;  // measured on the Xeon at the main and residual sizes
   static constexpr int64_t stage_prefetch = 2;
   // Streaming stores everywhere, as on the Xeon before the policy existed (a 64-byte
