@@ -363,50 +363,60 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
         stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
                   Xp + N - 1 - jlo, RS + c * rp);
       }
-      // out[k][x] of the x vector at x0 from its diagonals in sb; 0 where x - d_k is
-      // off the row. Called in slices during the next pair's tiles, so the stores
-      // drain while the FMAs run.
+      // out[k][x] of an x vector at x0 from its diagonals in sb; 0 where x - d_k is
+      // off the row. Written in slices during the next group's tiles (emit_group),
+      // so the stores drain while the FMAs run.
       // Lane l pairs x' = x0 + l with right position jb + S (x0 + l - k), on the row
       // for l in [a0 + k - x0, e0 + k - x0) (hoisted: two divisions per vector cost
       // as much as the gather).
       const int64_t a0 = ceil_div_s(-jb, S), e0 = ceil_div_s(W - jb, S);
       const int64_t plane = s.H * s.W;
       const bool planes_aligned = (plane * int64_t(sizeof(E))) % Io::kBytes == 0;
-      auto emit = [&](int64_t x0, const T* sb, int64_t k_begin, int64_t k_end) {
-        const int nx = static_cast<int>(min64(N, Xn - x0));
-        E* const row0 = plane_row(p.out, s, s.G * DA, b, g * DA + kp, y);
-        auto sums = [&](int64_t k, int a, int e) {
-          return direct ? V::load(sb + k * N) : V::gather(sb + (k - tmin) * N, out_idx, a, e);
-        };
-        // Planes whose lanes [0, nx) all pair on the row, k in [kf0, kf1): no masks
-        // (most of the output); the others keep the lanes in [a, e) only.
-        const int64_t kf0 = clamp64(x0 + nx - e0, k_begin, k_end);
-        const int64_t kf1 = clamp64(x0 - a0 + 1, kf0, k_end);
-        auto masked = [&](int64_t k) {
-          const int a = static_cast<int>(clamp64(a0 + k - x0, 0, nx));
-          const int e = static_cast<int>(clamp64(e0 + k - x0, a, nx));
-          // (Tiles skipped below hold only lanes outside [a, e).)
-          const typename V::R v = a < e ? V::keep(V::mul(sums(k, a, e), scale), a, e) : V::zero();
-          store_lanes(row0 + k * plane, r + S * x0, S, v, nx, stream_out);
-        };
-        for (int64_t k = k_begin; k < kf0; ++k) masked(k);
-        // Whole aligned vectors in aligned planes: streamed directly (store_lanes'
-        // per-vector checks measured 2 % of the main-size forward).
-        E* const first = row0 + x0;
-        if (stream_out && S == 1 && nx == N && planes_aligned &&
-            (reinterpret_cast<uintptr_t>(first) & (Io::kBytes - 1)) == 0)
-          for (int64_t k = kf0; k < kf1; ++k) Io::stream(first + k * plane, V::mul(sums(k, 0, N), scale));
-        else
-          for (int64_t k = kf0; k < kf1; ++k)
-            store_lanes(row0 + k * plane, r + S * x0, S, V::mul(sums(k, 0, N), scale), nx, stream_out);
-        for (int64_t k = kf1; k < k_end; ++k) masked(k);
-      };
+      E* const row0 = plane_row(p.out, s, s.G * DA, b, g * DA + kp, y);
       // The x vectors go in groups of NV, one 64-byte line of each plane (float on
       // avx2: 2 vectors; bf16 / fp16: 4; see tuning.h): a group's tiles run while the
       // previous group is written, plane by plane, its NV vectors back to back.
+      // Vector h of the group at xa has its sums in sbp + h nt N.
       auto emit_group = [&](int64_t xa, const T* sbp, int64_t k_begin, int64_t k_end) {
-        for (int64_t k = k_begin; k < k_end; ++k)
-          for (int64_t h = 0; h < NV && xa + h * N < Xp; ++h) emit(xa + h * N, sbp + h * nt * N, k, k + 1);
+        const int nv = static_cast<int>(min64(NV, (Xp - xa) / N));
+        int nx[NV];
+        int64_t kf0[NV], kf1[NV];
+        bool fast[NV];
+        for (int h = 0; h < nv; ++h) {
+          const int64_t x0 = xa + h * N;
+          nx[h] = static_cast<int>(min64(N, Xn - x0));
+          // Planes whose lanes [0, nx) all pair on the row, k in [kf0, kf1): no masks
+          // (most of the output); the others keep the lanes in [a, e) only.
+          kf0[h] = x0 + nx[h] - e0;
+          kf1[h] = x0 - a0 + 1;
+          // Whole aligned vectors in aligned planes: streamed directly (store_lanes'
+          // per-vector checks measured 2 % of the main-size forward).
+          fast[h] = stream_out && S == 1 && nx[h] == N && planes_aligned &&
+                    (reinterpret_cast<uintptr_t>(row0 + x0) & (Io::kBytes - 1)) == 0;
+        }
+        for (int64_t k = k_begin; k < k_end; ++k) {
+          E* const prow = row0 + k * plane;
+          for (int h = 0; h < nv; ++h) {
+            const int64_t x0 = xa + h * N;
+            const T* const sb = sbp + h * nt * N;
+            auto sums = [&](int a, int e) {
+              return direct ? V::load(sb + k * N) : V::gather(sb + (k - tmin) * N, out_idx, a, e);
+            };
+            if (k >= kf0[h] && k < kf1[h]) {
+              const typename V::R v = V::mul(sums(0, N), scale);
+              if (fast[h])
+                Io::stream(prow + x0, v);
+              else
+                store_lanes(prow, r + S * x0, S, v, nx[h], stream_out);
+            } else {
+              const int a = static_cast<int>(clamp64(a0 + k - x0, 0, nx[h]));
+              const int e = static_cast<int>(clamp64(e0 + k - x0, a, nx[h]));
+              // (Tiles skipped below hold only lanes outside [a, e).)
+              const typename V::R v = a < e ? V::keep(V::mul(sums(a, e), scale), a, e) : V::zero();
+              store_lanes(prow, r + S * x0, S, v, nx[h], stream_out);
+            }
+          }
+        }
       };
       for (int64_t x0 = 0; x0 < Xp; x0 += P) {
         T* const cur = SB + ((x0 / P) % 2) * NV * nt * N;
@@ -490,7 +500,7 @@ template <class T>
 using LanesTileFn = void (*)(const T*, int64_t, const T*, int64_t, int64_t, T*);
 
 // The same sums stepped along the copy rows instead of the displacements (paths with
-// Tune::bwd_by_row): step m loads one copy row (CV vectors, used by all X columns)
+// Tune::bwd_by_row_x1 / _x2): step m loads one copy row (CV vectors, used by all X columns)
 // and broadcasts, for column i, the G' value that pairs it, at g + m sm + i si:
 //     left:  row j' = x0 - (D - 1) + m, column x' = x0 + i, k = i + D - 1 - m
 //     right: row x' = j0 + m,           column j' = j0 + i, k = m - i
@@ -593,14 +603,13 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
   // One channel vector per tile (and wider tiles) when the group fits in one.
   const bool one = cg <= N;
-  constexpr bool by_row = Tune::bwd_by_row;
-  constexpr int X1 = by_row ? Tune::rows_x1 : Tune::lanes_x1, X2 = by_row ? Tune::rows_x2 : Tune::lanes_x2;
-  const int64_t X = one ? X1 : X2, CB = one ? N : 2 * N;
-  constexpr int L1 = Tune::lanes_x1, L2 = Tune::lanes_x2;
+  const bool by_row = one ? Tune::bwd_by_row_x1 : Tune::bwd_by_row_x2;
+  constexpr int L1 = Tune::lanes_x1, L2 = Tune::lanes_x2, R1 = Tune::rows_x1, R2 = Tune::rows_x2;
+  const int64_t X = one ? (by_row ? R1 : L1) : (by_row ? R2 : L2), CB = one ? N : 2 * N;
   const LanesTileFn<T> tile_left = one ? &lanes_tile<T, L1, 1, -1> : &lanes_tile<T, L2, 2, -1>;
   const LanesTileFn<T> tile_right = one ? &lanes_tile<T, L1, 1, 1> : &lanes_tile<T, L2, 2, 1>;
   using RowsTileFn = void (*)(const T*, int64_t, int64_t, const T*, int64_t, int64_t, T*);
-  const RowsTileFn rows_fn = one ? &rows_tile<T, X1, 1> : &rows_tile<T, X2, 2>;
+  const RowsTileFn rows_fn = one ? &rows_tile<T, R1, 1> : &rows_tile<T, R2, 2>;
   const int64_t cpd = round_up(cg, CB);
   const int64_t xn_max = ceil_div(W, S);
   const int64_t xt_max = round_up(xn_max, X) + X;  // tiled columns of either gradient (+ slack)
@@ -658,7 +667,7 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
       if (p.grad_left && Xn > 0) {
         stage_t(p.right, jb - S * (D - 1), Xt + D - 1);  // j' in [-(D - 1), Xt)
         phase([&](int64_t x0, int64_t c0, T* out) {
-                if constexpr (by_row)
+                if (by_row)
                   rows_fn(GR + (x0 - wlo) + (D - 1) * gpitch, -gpitch, gpitch + 1, CT + x0 * cpd + c0, cpd, D,
                           out);
                 else
@@ -669,7 +678,7 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
       if (p.grad_right && jh > jl) {
         stage_t(p.left, r + S * jl, Jt + D - 1);  // x' in [jl, jl + Jt + D - 1)
         phase([&](int64_t j0, int64_t c0, T* out) {
-                if constexpr (by_row)
+                if (by_row)
                   rows_fn(GR + (jl + j0 - wlo), gpitch + 1, -gpitch, CT + j0 * cpd + c0, cpd, D, out);
                 else
                   tile_right(GR + (jl + j0 - wlo), gpitch + 1, CT + j0 * cpd + c0, cpd, D, out);

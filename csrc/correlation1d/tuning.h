@@ -12,8 +12,8 @@ struct Tuning {
   static constexpr int lanes_x1 = sv::kRegisters / 2 - 1, lanes_x2 = sv::kRegisters / 4 - 1;
   // Backward tiles stepped along the copy rows (rows_tile: X columns by 1 or 2 channel
   // vectors, X CV accumulators + CV row registers + 1) instead of the displacements
-  // (lanes_tile). Off where it was not measured.
-  static constexpr bool bwd_by_row = false;
+  // (lanes_tile), for groups of one / two channel vectors. Off where not measured.
+  static constexpr bool bwd_by_row_x1 = false, bwd_by_row_x2 = false;
   static constexpr int rows_x1 = sv::kRegisters - 3, rows_x2 = (sv::kRegisters - 3) / 2;
   // Largest band (D) run without the diagonals (see narrow_band): every band, where
   // no gather instruction exists.
@@ -31,32 +31,42 @@ struct Tuning {
 
 template <>
 struct Tuning<::edgestereo::Isa::avx2> {
+  // Measured on Zen 3 (AMD EPYC, family 25 model 1) with bench/correlation_timing.cpp
+  // (float32, 1 thread, the best of 3 interleaved runs of 7 per build; the machine
+  // was shared with a process outside the CPU lock, so differences under ~10 % are
+  // noise). Not measured on an Intel AVX2 CPU.
   static constexpr int fwd_tt = 12;
   static constexpr int lanes_x1 = 7, lanes_x2 = 3;
-  static constexpr bool bwd_by_row = true;
+  // The rows tile at 2 channel vectors (residual size, 32 channels: 6 x 2
+  // accumulators against the window tile's latency-bound 3 x 2): the whole backward
+  // 68 ms against 72 ms. At 1 vector (group-wise, 8 channels a group, D = 48: 11
+  // extra steps of 59) 30 ms against 26 ms, so that one keeps the window tile.
+  static constexpr bool bwd_by_row_x1 = false, bwd_by_row_x2 = true;
   static constexpr int rows_x1 = 12, rows_x2 = 6;
-  static constexpr int64_t narrow_fwd = 8;
+  // Bands up to 48 run direct (unaligned loads, no gathers: vgatherdps is a slow
+  // multi-uop sequence on Zen): group-wise (D = 48) forward 22.0 ms against 23.1 ms
+  // with the diagonals, the residual (D = 21) 43.2 against 46.9 (the old crossover,
+  // 8, was measured on the Xeon).
+  static constexpr int64_t narrow_fwd = 48;
   static constexpr int64_t stage_prefetch = 2;
-  // Store policy on Zen 3 (AMD EPYC, family 25 model 1). A 32-byte vector is half a
-  // line; each x vector of the forward writes half a line of each of the D planes,
-  // each backward block half a line of each of cg channel rows. Streamed half lines
-  // cost a partial write-combining flush each unless the other half follows soon:
-  // issue 12's one-off build measured the residual forward (D = 21) 45.4 ms streamed
-  // against 33.2 ms plain, but the main forward (D = 97, 128 channels: long tiles
-  // between the halves; a 51 MB volume against a 32 MB L3) 57.9 ms streamed
-  // against 66.3 ms plain. So: the forward volume streamed from 64 planes, the
-  // gradients plainly stored (measured per path by `python -m edgestereo_ops.bench --only paths`;
-  // the README's per-path table).
+  // Store policy. A 32-byte vector is half a 64-byte line, and a streamed half line
+  // costs a partial write-combining flush unless the other half follows at once:
+  // issue 12's one-off build, storing one x vector at a time, measured the residual
+  // forward 45.4 ms streamed against 33.2 ms plain. The kernels now write whole lines
+  // (the forward's x vectors in line groups, the backward's blocks 2N columns wide),
+  // and streaming pays everywhere it was measured: main forward 79.7 against 80.9 ms
+  // (64-plane threshold), residual 46.9 against 69.3, group-wise 23.1 against 26.6;
+  // the residual backward 72 against 87 ms plain.
   static constexpr int64_t stream_bytes = int64_t(16) << 20;
-  static constexpr int64_t stream_fwd_min_planes = 64;
-  static constexpr bool stream_bwd = false;
+  static constexpr int64_t stream_fwd_min_planes = 1;
+  static constexpr bool stream_bwd = true;
 };
 
 template <>
 struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int fwd_tt = 28;
   static constexpr int lanes_x1 = 15, lanes_x2 = 7;
-  static constexpr bool bwd_by_row = false;  // (not measured on an AVX-512 CPU)
+  static constexpr bool bwd_by_row_x1 = false, bwd_by_row_x2 = false;  // (no AVX-512 CPU measured)
   static constexpr int rows_x1 = 28, rows_x2 = 14;
   static constexpr int64_t narrow_fwd = 16;  // measured on the Xeon at the main and residual sizes
   static constexpr int64_t stage_prefetch = 2;
