@@ -1,12 +1,12 @@
 // Times the kernel tables directly, without torch: the per-path kernels of
 // csrc/simd/kernels_<isa>.cpp on the benchmark shapes, float32, outputs reused between
-// calls (as the output cache does), work items handed out in chunks to T threads from
+// calls (as the output cache does; warp-bf16: the warp's full-size cases in bfloat16), work items handed out in chunks to T threads from
 // a shared counter (as csrc/parallel.h). For A/B measurements of kernel changes: a
 // rebuild of one path takes a minute, the extension's build several.
 //
 //   g++ -std=c++17 -O3 -fno-math-errno -pthread -Icsrc -o /tmp/kernel_timing \
 //       bench/kernel_timing.cpp csrc/simd/kernels_portable.cpp csrc/simd/kernels_avx2.cpp
-//   /tmp/kernel_timing [threads] [reps] [correlation|warp|warp-quick|smoothness] [name part]
+//   /tmp/kernel_timing [threads] [reps] [correlation|warp|warp-bf16|warp-quick|smoothness] [name part]
 //
 // Prints one line per op, case and path: the median ms over the repetitions, the paths
 // taking turns within each repetition.
@@ -105,7 +105,15 @@ void add_correlation(std::vector<Case>& cases, const char* name, int64_t C, int6
                    }});
 }
 
-void add_warp(std::vector<Case>& cases, int64_t C, int64_t H, int64_t W, const char* kind) {
+// bfloat16 copy of p[0, n) (rounded to nearest even).
+es::bf16* to_bf16(const float* p, int64_t n) {
+  auto* q = static_cast<es::bf16*>(static_cast<void*>(buffer((n + 1) / 2)));
+  for (int64_t i = 0; i < n; ++i) q[i] = es::float_to_bf16(p[i]);
+  return q;
+}
+
+void add_warp(std::vector<Case>& cases, int64_t C, int64_t H, int64_t W, const char* kind,
+              bool half = false) {
   using namespace es::disparity_warp;
   Shape s{1, C, H, W, false};
   float* f = randn(C * H * W, 1);
@@ -138,19 +146,27 @@ void add_warp(std::vector<Case>& cases, int64_t C, int64_t H, int64_t W, const c
   auto table = [](es::Isa isa) -> const Kernels& {
     return isa == es::Isa::avx2 ? kernels<es::Isa::avx2>() : kernels<es::Isa::portable>();
   };
+  const int64_t n = C * H * W;
+  es::bf16 *hf = half ? to_bf16(f, n) : nullptr, *hd = half ? to_bf16(d, H * W) : nullptr;
+  es::bf16 *hout = half ? to_bf16(out, n) : nullptr, *hg = half ? to_bf16(g, n) : nullptr;
+  es::bf16 *hgf = half ? to_bf16(gf, n) : nullptr, *hgd = half ? to_bf16(gd, H * W) : nullptr;
   auto run = [=](es::Isa isa, bool backward) {
     const Kernels& k = table(isa);
     Pointers<float> p{f, d, backward ? nullptr : out, nullptr, backward ? g : nullptr,
                       backward ? gf : nullptr, backward ? gd : nullptr};
-    const int64_t bytes = k.scratch_bytes(s, 4, backward);
+    Pointers<es::bf16> hp{hf, hd, backward ? nullptr : hout, nullptr, backward ? hg : nullptr,
+                          backward ? hgf : nullptr, backward ? hgd : nullptr};
+    const int64_t bytes = k.scratch_bytes(s, half ? 2 : 4, backward);
     const int64_t rows = H, per_row = (C + 1) * W;
     const int64_t chunk = std::min<int64_t>((int64_t(1) << 16) / per_row, rows / (8 * g_threads));
     parallel(rows, chunk, [&] {
       void* scratch = nullptr;
       if (posix_memalign(&scratch, 64, size_t(bytes)) != 0) std::abort();
       std::shared_ptr<void> owner(scratch, std::free);
-      return std::function<void(int64_t, int64_t)>([&k, &s, p, owner](int64_t b, int64_t e) {
-        if (p.out) {
+      return std::function<void(int64_t, int64_t)>([&k, &s, p, hp, half, owner](int64_t b, int64_t e) {
+        if (half) {
+          (hp.out ? k.forward_bf16 : k.backward_bf16)(s, hp, owner.get(), b, e);
+        } else if (p.out) {
           k.forward_f32(s, p, owner.get(), b, e);
         } else {
           k.backward_f32(s, p, owner.get(), b, e);
@@ -158,7 +174,8 @@ void add_warp(std::vector<Case>& cases, int64_t C, int64_t H, int64_t W, const c
       });
     });
   };
-  const std::string name = "C=" + std::to_string(C) + " " + std::to_string(H) + "x" + std::to_string(W) + " " + k;
+  const std::string name = "C=" + std::to_string(C) + " " + std::to_string(H) + "x" + std::to_string(W) + " " + k +
+                           (half ? " bf16" : "");
   cases.push_back({"warp fwd", name, [=](es::Isa isa) { run(isa, false); }});
   cases.push_back({"warp bwd", name, [=](es::Isa isa) { run(isa, true); }});
 }
@@ -210,6 +227,12 @@ int main(int argc, char** argv) {
   if (sel.empty() || sel == "warp") {
     for (const char* kind : {"constant", "smooth", "rough"}) add_warp(cases, 32, 544, 960, kind);
     add_warp(cases, 128, 272, 480, "smooth");
+  }
+  if (sel == "warp-bf16") {  // float32 and bfloat16 at the full size
+    for (const char* kind : {"constant", "smooth", "rough"}) {
+      add_warp(cases, 32, 544, 960, kind);
+      add_warp(cases, 32, 544, 960, kind, true);
+    }
   }
   if (sel == "warp-quick") {  // the quick sizes of the benchmark report
     for (const char* kind : {"constant", "smooth", "rough"}) add_warp(cases, 32, 136, 240, kind);

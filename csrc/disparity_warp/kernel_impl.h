@@ -18,6 +18,24 @@
 // rounded once on store, and the disparity gradient, summed over channel groups, is
 // kept in a T row of the scratch until its last group. So a 16-bit result is the
 // float32 kernel's result on the converted inputs, rounded once.
+//
+// Instructions each path relies on (issue 12 item 5; cheap on Intel and AMD Zen):
+// - avx2 (csrc/simd/avx2.h): the lane-parallel plan (Tune::vector_plan) uses vroundps
+//   (floor), vcmpps/vblendvps/vandps masks, vcvttps2dq + vpmovsxdq for the int64
+//   indices, vperm2f128/vshufps reductions for the window bounds; the window blocks
+//   are unaligned vmovups loads, two vpermps + one vblendvps per two-source permute
+//   and vfmadd231ps; the partial windows at a row end load with vmaskmovps' load form
+//   (one uop on both vendors); every store is a plain vmovups (no vmaskmovps store,
+//   microcoded on Zen 2/3; no vmovntps: see tuning.h), the 16-bit types convert with
+//   vpmovzxwd + vpslld (bf16 in), integer rounding + vpackusdw (bf16 out), F16C
+//   vcvtph2ps / vcvtps2ph (fp16). No gathers. The runs of blocks whose taps do not
+//   fit (rough disparities) are scalar loads and stores (one-lane F16C for fp16).
+//   prefetcht0 for the channel rows (the hardware prefetcher does not follow C
+//   interleaved streams).
+// - avx512 (UNVERIFIED here: compiled, never run on this project's AMD machine): the
+//   same on 16 lanes, vpermt2ps for the two-source permute, vmovntps from 16 MB.
+// - neon: the generic tuning, window blocks with the two-source permute as one
+//   two-register tbl lookup; portable: the scalar rows only (no variable permute).
 #ifndef ES_ISA_NS
 #error "include through csrc/simd/ops.h"
 #endif
@@ -718,21 +736,41 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
 }
 
 // The disparity gradient of the lanes backward_row_simd leaves out (blocks whose taps
-// do not fit, the row tail), over all of the row's channels: one pass over the plan
-// and one load and store of each sum, not one per group.
+// do not fit, the row tail), over all of the row's channels, channel-outer: one pass
+// along each channel's rows of F and g, adding that channel's term to gd. Each lane
+// still sums c = 0, 1, ... in turn (the same terms in the same order as slope_lanes),
+// but the C rows are visited one after the other: when the channel stride is a
+// multiple of 4 KB (544 x 960 floats is), the lines of all channels at one x share
+// an L1 set, and slope_lanes' four-lane groups over all C channels evicted each
+// other's lines before the next group reused them. The terms of adjacent lanes are
+// independent, so no FMA chain limits the loop either.
+template <class T, class S>
+inline void slope_range(const Plan<T>& plan, const S* Fr, const S* gr, T* gd, bool first,
+                        int64_t xb, int64_t xe) {
+  for (int64_t x = xb; x < xe; ++x) {
+    T acc = first ? T(0) : gd[x];
+    acc += sv::to_compute(gr[x]) * (plan.ga[x] * sv::to_compute(Fr[plan.i0[x]]) +
+                                    plan.gb[x] * sv::to_compute(Fr[plan.i1[x]]));
+    gd[x] = acc;
+  }
+}
+
 template <class V, class S>
 void slope_rest(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
                 const TapBlock<V>* taps, const S* F, const S* g, typename V::T* gd) {
   constexpr int L = V::N;
   const int64_t nblk = r.W / L;
-  for (int64_t k = 0; k < nblk; ++k) {
-    if (taps[k].win.n >= 0) continue;
-    int64_t ke = k + 1;
-    while (ke < nblk && taps[ke].win.n < 0) ++ke;
-    slope_lanes(r, plan, F, g, gd, k * L, ke * L);
-    k = ke - 1;
+  for (int64_t c = 0; c < r.C; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    for (int64_t k = 0; k < nblk; ++k) {
+      if (taps[k].win.n >= 0) continue;
+      int64_t ke = k + 1;
+      while (ke < nblk && taps[ke].win.n < 0) ++ke;
+      slope_range(plan, F + row, g + row, gd, c == 0, k * L, ke * L);
+      k = ke - 1;
+    }
+    slope_range(plan, F + row, g + row, gd, c == 0, nblk * L, r.W);
   }
-  slope_lanes(r, plan, F, g, gd, nblk * L, r.W);
 }
 
 template <class S>

@@ -32,11 +32,17 @@ struct Tuning<::edgestereo::Isa::portable> {
 // partially filled write-combining buffers (flushed as partial writes): on Zen 3
 // (AMD EPYC, family 25 model 1) the C32 544x960 forward ran 59.2 ms streamed against
 // 9.4 ms with plain stores, constant disparity (issue 12's one-off build). Plain
-// stores, which let the line be read for ownership and written back whole.
+// stores, which let the line be read for ownership and written back whole (again on
+// Zen 3 with bench/kernel_timing.cpp: streaming made the forward 1.3-4x slower with
+// groups of 1 or 2 channels too). The lane-parallel plan: the scalar plan_row and
+// plan_tap_blocks took about a third of the forward's time (perf), and the C32
+// 544x960 forward went from 0.55-0.57x to 0.44-0.47x the portable path's time
+// (float32, constant and smooth disparities; bfloat16 0.39-0.41x -> 0.34-0.37x).
+// Groups of 2 or 1 channels measured no better than 4.
 template <>
 struct Tuning<::edgestereo::Isa::avx2> {
   static constexpr bool blocks = true;
-  static constexpr bool vector_plan = false;
+  static constexpr bool vector_plan = true;
   static constexpr int64_t group = 4;
   static constexpr int64_t ahead = 4;
   static constexpr int64_t stream_bytes = int64_t(1) << 62;

@@ -5,11 +5,13 @@ the machine's limits measured in the same run.
     python -m edgestereo_ops.bench --quick           # small sizes, few repeats (CI)
     python -m edgestereo_ops.bench --only correlation --json out.json
     python -m edgestereo_ops.bench --quick --only paths --max-ratio 1.25   # CI's path guard
+    python -m edgestereo_ops.bench --only half       # bfloat16 against float32
 
 ``edgestereo bench`` prints the same report plus the model section. Each op's section is
 the module named by its registry entry (edgestereo_ops.registry), with
-``run(machine, quick) -> rows``; then the ``paths`` section (:mod:`.paths`: every op and
-shape on every SIMD path this CPU runs), printed as its own table.
+``run(machine, quick) -> rows``; then the ``half`` section (:mod:`.half`: bfloat16 against
+float32, issue 14's targets) and the ``paths`` section (:mod:`.paths`: every op and shape
+on every SIMD path this CPU runs), each printed as its own table.
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from typing import Callable
 import torch
 
 from ..registry import OPS
-from . import paths
+from . import half, paths
 from .rows import format_table
 from .timing import machine as measure_machine
 
@@ -30,8 +32,9 @@ Section = Callable[..., list]
 
 def op_sections() -> dict[str, Section]:
     """Section name -> run function, one per op of the registry, in its order, then the
-    per-path section."""
+    bfloat16 and the per-path sections."""
     sections = {op.bench: importlib.import_module(f"{__package__}.{op.bench}").run for op in OPS.values()}
+    sections["half"] = half.run
     sections["paths"] = paths.run
     return sections
 
@@ -72,7 +75,8 @@ def report(args, sections: dict[str, Section]) -> int:
     if args.max_ratio is not None and "paths" not in chosen:
         raise SystemExit("--max-ratio needs the paths section")
     mach, all_rows = run(chosen, quick=args.quick)
-    rows = [r for r in all_rows if "paths" not in r]
+    rows = [r for r in all_rows if "paths" not in r and "half" not in r]
+    half_rows = [r for r in all_rows if "half" in r]
     path_rows = [r for r in all_rows if "paths" in r]
     print(
         f"Machine: {mach['cpu']}, torch {torch.__version__}, {mach['threads']} threads, "
@@ -83,12 +87,15 @@ def report(args, sections: dict[str, Section]) -> int:
           "memory-bound time over the measured time for bandwidth-bound rows.\n")
     if rows:
         print(format_table(rows))
+    if half_rows:
+        print()
+        print(half.format_rows(mach, half_rows))
     if path_rows:
         print()
         print(paths.format_rows(mach, path_rows))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": mach, "rows": rows, "paths": path_rows}, f, indent=1)
+            json.dump({"machine": mach, "rows": rows, "half": half_rows, "paths": path_rows}, f, indent=1)
     if args.max_ratio is not None:
         bad = paths.slow_rows(path_rows, args.max_ratio)
         for r in bad:
