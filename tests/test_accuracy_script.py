@@ -77,3 +77,29 @@ def test_oakd_pairs_are_real_rectified_pairs():
     p = pairs[0]
     assert p["left"].shape == p["right"].shape == (480, 640, 3) and p["left"].dtype == np.uint8
     assert "disparity" not in p
+
+
+def _difficulty():
+    spec = importlib.util.spec_from_file_location("scene_difficulty", ROOT / "bench" / "scene_difficulty.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_scene_difficulty_scores_the_matcher_it_is_given(capsys):
+    mod = _difficulty()
+    from edgestereo.data.layered import make_layered_scene
+
+    def oracle(left, right, max_disp):  # the ground truth of the scene these images come from
+        for i in range(2):
+            s = make_layered_scene(24, 48, seed=[2, i], disparity_range=(0.5, 96.0), textures="procedural")
+            if torch.equal(torch.from_numpy(s["left"]).permute(2, 0, 1)[None].float(), left):
+                return torch.from_numpy(s["disparity"]).float()[None, None]
+        raise AssertionError("not a scene of seed 2")
+
+    assert mod.score(2, 24, 48, {}, "procedural", oracle) == (0.0, 0.0, 0.0, 0.0)
+    e, b, en, bn = mod.score(2, 24, 48, {}, "procedural")  # the real winner-take-all: not perfect
+    assert 0 < e and 0 < b <= 100 and 0 <= en <= e * 10 and 0 <= bn <= 100
+    mod.main(["--pairs", "1", "--height", "24", "--width", "48", "--textures", "procedural"])
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| ") and "/" in r and "scenes" not in r]
+    assert len(rows) == len(mod.VARIANTS)

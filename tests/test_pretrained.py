@@ -25,9 +25,8 @@ def test_shipped_checkpoint_is_small_and_described():
 def test_load_model_defaults_to_the_shipped_weights():
     model = edgestereo.load_model()
     assert not model.training
-    # The preset, the later arguments at their defaults; the shipped weights predate head_relu=False
-    # (docs/training_small.md), so their configuration has Table 1's ReLU.
-    assert dict(model.config) == {**full_config(SMALL), "head_relu": True}
+    # The preset as it is now: trained with head_relu=False (docs/training_small.md, the third run).
+    assert dict(model.config) == full_config(SMALL) and model.config["head_relu"] is False
     ds = LayeredStereo(4, 128, 256, seed=123)  # the training scenes' size; neither their seed nor the val one
     ours, zero = DisparityMetrics(), DisparityMetrics()
     with torch.no_grad():
