@@ -219,6 +219,34 @@ inline void scatter_range_rows(const Csr<T>& q, const S* g, S* gf, int64_t HW, i
   for (; c < C; ++c) scatter_range(q, g + c * HW, gf + c * HW, tb, te);
 }
 
+// forward_range_rows for a 16-bit storage type through float rows: the C <= kGroup
+// channels' taps [lo, hi] of the range are widened into `buf` (rows W apart, vector
+// conversions), the float32 instantiation computes the outputs into the second half
+// of `buf`, and they are rounded back with vector conversions. The scalar loop with
+// per-tap shifts and per-output rounding ran the rough bf16 forward at 1.6-2.8x its
+// float32 time (kernel_timing, C32 544x960); this is the float32 loop plus two
+// conversion passes, and the same arithmetic bit for bit (the float32 kernel runs
+// that very loop).
+template <class T, class S>
+inline void forward_run(const Plan<T>& p, const S* F, S* out, int64_t HW, int64_t C, int64_t W,
+                        int64_t xb, int64_t xe, T* buf) {
+  if constexpr (sv::Io<S>::kNative) {
+    forward_range_rows(p, F, out, HW, C, xb, xe);
+  } else {
+    if (xe <= xb) return;
+    int64_t lo = W, hi = -1;
+    for (int64_t x = xb; x < xe; ++x) {
+      lo = p.i0[x] < lo ? p.i0[x] : lo;
+      hi = p.i1[x] > hi ? p.i1[x] : hi;
+    }
+    T* fb = buf;
+    T* ob = buf + C * W;
+    for (int64_t c = 0; c < C; ++c) sv::convert_n(F + c * HW + lo, fb + c * W + lo, hi - lo + 1);
+    forward_range_rows(p, static_cast<const T*>(fb), ob, W, C, xb, xe);
+    for (int64_t c = 0; c < C; ++c) sv::convert_n(ob + c * W + xb, out + c * HW + xb, xe - xb);
+  }
+}
+
 // ---------------------------------------------------------------------------
 // A window of 2L elements of a row starting at `base`; `avail` of them are inside it.
 struct Window {
@@ -425,6 +453,7 @@ struct Scratch {
   Window* wins;
   Slot<L, T>* slots;
   T* gd;  // backward: the disparity-gradient row's sums (16-bit storage only)
+  T* rows;  // forward, 16-bit storage: 2 kGroup rows of W for forward_run
 };
 
 inline int64_t align64(int64_t n) { return (n + 63) & ~int64_t(63); }
@@ -450,6 +479,8 @@ int64_t carve(const Shape& s, bool backward, bool half, char* base, Scratch<T, L
   sc->wins = nullptr;
   sc->slots = nullptr;
   sc->gd = nullptr;
+  sc->rows = nullptr;
+  if (!backward && half && Tune::blocks) sc->rows = reinterpret_cast<T*>(take(2 * Tune::group * W * sizeof(T)));
   if (backward) {
     sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
     sc->csr.cur = reinterpret_cast<int64_t*>(take(W * 8));
@@ -543,7 +574,7 @@ void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const S
 
 template <class V, bool kStream, class S>
 void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
-                      const TapBlock<V>* blocks, const S* F, S* out) {
+                      const TapBlock<V>* blocks, const S* F, S* out, typename V::T* rows) {
   constexpr int L = V::N;
   const int64_t nblk = r.W / L;
   for (int64_t k = 0; k < nblk; ++k) {
@@ -555,7 +586,7 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
       // range's own work there.
       int64_t ke = k + 1;
       while (ke < nblk && blocks[ke].win.n < 0) ++ke;
-      forward_range_rows(plan, F + r.start, out + r.start, r.HW, r.C, x, ke * L);
+      forward_run(plan, F + r.start, out + r.start, r.HW, r.C, r.W, x, ke * L, rows);
       k = ke - 1;
     } else if (blk.win.avail == 2 * L) {
       forward_block<V, true, kStream>(r, blk, F, out, x);
@@ -563,7 +594,7 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
       forward_block<V, false, kStream>(r, blk, F, out, x);
     }
   }
-  forward_range_rows(plan, F + r.start, out + r.start, r.HW, r.C, nblk * L, r.W);
+  forward_run(plan, F + r.start, out + r.start, r.HW, r.C, r.W, nblk * L, r.W, rows);
 }
 
 template <class S>
@@ -572,7 +603,7 @@ void forward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin,
   using V = sv::Vec<T>;
   constexpr int L = V::N;
   Scratch<T, L> sc;
-  carve(s, false, false, static_cast<char*>(scratch), &sc);
+  carve(s, false, !sv::Io<S>::kNative, static_cast<char*>(scratch), &sc);
   const int64_t C = s.C, H = s.H, W = s.W, HW = H * W;
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % H, b = item / H;
@@ -586,9 +617,9 @@ void forward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin,
         const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
                          c0 == 0};
         if (nt) {
-          forward_row_simd<V, true>(rg, sc.plan, blocks, p.features, p.out);
+          forward_row_simd<V, true>(rg, sc.plan, blocks, p.features, p.out, sc.rows);
         } else {
-          forward_row_simd<V, false>(rg, sc.plan, blocks, p.features, p.out);
+          forward_row_simd<V, false>(rg, sc.plan, blocks, p.features, p.out, sc.rows);
         }
       }
     } else {
