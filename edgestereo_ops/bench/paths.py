@@ -14,9 +14,6 @@ slower than the portable one on any row (CI's guard, on the quick sizes).
 """
 from __future__ import annotations
 
-import statistics
-import time
-
 import torch
 
 from .._lib import best_cpu_capability, force_cpu_capability, supported_cpu_capabilities
@@ -24,6 +21,7 @@ from ..correlation import correlation1d
 from ..smoothness import edge_aware_smoothness
 from ..warp import disparity_warp
 from . import correlation, smoothness, warp
+from .timing import in_turns
 
 def paths() -> list[str]:
     """The SIMD paths this CPU can run, portable first."""
@@ -81,22 +79,7 @@ def cases(quick: bool):
 def time_paths(fn, names: list[str], budget_s: float, min_reps: int = 5,
                max_reps: int = 400) -> dict[str, float]:
     """Median ms of fn() on each path, the paths taking turns within each repetition."""
-    one = {}
-    for name in names:  # warm-up (and one timing to size the repetitions)
-        with force_cpu_capability(name):
-            fn()
-            t0 = time.perf_counter()
-            fn()
-            one[name] = time.perf_counter() - t0
-    reps = int(min(max_reps, max(min_reps, budget_s / max(sum(one.values()), 1e-7))))
-    times: dict[str, list[float]] = {name: [] for name in names}
-    for _ in range(reps):
-        for name in names:
-            with force_cpu_capability(name):
-                t0 = time.perf_counter()
-                fn()
-                times[name].append((time.perf_counter() - t0) * 1e3)
-    return {name: statistics.median(t) for name, t in times.items()}
+    return in_turns({name: fn for name in names}, budget_s, min_reps, max_reps, setting=force_cpu_capability)
 
 
 def run(machine: dict, quick: bool = False) -> list[dict]:

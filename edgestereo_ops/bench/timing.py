@@ -103,21 +103,27 @@ def no_output_cache():
         set_output_cache_limit(previous)
 
 
-def in_turns(calls: dict, budget_s: float, min_reps: int = 5, max_reps: int = 400) -> dict[str, float]:
+def in_turns(calls: dict, budget_s: float, min_reps: int = 5, max_reps: int = 400,
+             setting=None) -> dict[str, float]:
     """Median ms of each ``calls[name]()``, the calls taking turns within each repetition
     (so their ratios compare the same moments of a noisy run), after one warm-up call each;
-    repetitions to fill about ``budget_s`` seconds."""
+    repetitions to fill about ``budget_s`` seconds. ``setting(name)``: a context manager
+    entered around each of that name's calls, outside the timed region (the per-path
+    section forces a SIMD path this way)."""
+    setting = setting or (lambda name: contextlib.nullcontext())
     one = {}
     for name, fn in calls.items():
-        fn()
-        t0 = time.perf_counter()
-        fn()
-        one[name] = time.perf_counter() - t0
+        with setting(name):
+            fn()
+            t0 = time.perf_counter()
+            fn()
+            one[name] = time.perf_counter() - t0
     reps = int(min(max_reps, max(min_reps, budget_s / max(sum(one.values()), 1e-7))))
     times: dict[str, list[float]] = {name: [] for name in calls}
     for _ in range(reps):
         for name, fn in calls.items():
-            t0 = time.perf_counter()
-            fn()
-            times[name].append((time.perf_counter() - t0) * 1e3)
+            with setting(name):
+                t0 = time.perf_counter()
+                fn()
+                times[name].append((time.perf_counter() - t0) * 1e3)
     return {name: statistics.median(t) for name, t in times.items()}
