@@ -309,6 +309,95 @@ FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
   }
 }
 
+// Direct tile over one output line (Tune::fwd_lines): NV x vectors (one 64-byte
+// line of each plane of the storage type E) by TT displacements k0 + i, NV TT
+// accumulators, per channel NV aligned left loads and NV TT unaligned right loads
+// (vmovaps, vfmadd231ps with a memory operand: on avx2 TT = 7, NV = 2 is 14
+// accumulators + 2 left vectors, all 16 registers). Its results go out from the
+// registers: to the planes (out + i plane + h N, times scale, streamed or plain)
+// where the caller found every lane of the tile inside the row (`out` set), else
+// to sb[(i NV + h) N] for the caller's masked emission. No diagonal round trip
+// through L1 and no deferred-store bookkeeping: with 8 channels a group
+// (group-wise) that bookkeeping cost more than the FMAs.
+template <class E, int TT>
+void fwd_line_tile(const sv::compute_t<E>* ls, int64_t lp, const sv::compute_t<E>* rs, int64_t rp, int64_t cg,
+                   E* out, int64_t plane, int nk, bool stream, typename sv::Vec<sv::compute_t<E>>::R scale,
+                   sv::compute_t<E>* sb) {
+  using T = sv::compute_t<E>;
+  using V = sv::Vec<T>;
+  using R = typename V::R;
+  using Io = sv::Io<E>;
+  constexpr int N = V::N;
+  constexpr int NV = static_cast<int>(line_vectors<E>());
+  R acc[TT][NV];
+#pragma GCC unroll 8
+  for (int i = 0; i < TT; ++i)
+#pragma GCC unroll 4
+    for (int h = 0; h < NV; ++h) acc[i][h] = V::zero();
+  for (int64_t c = 0; c < cg; ++c) {
+    __builtin_prefetch(ls + 4 * lp);
+    __builtin_prefetch(rs + 4 * rp - (TT - 1));
+    __builtin_prefetch(rs + 4 * rp + NV * N - 1);
+    R l[NV];
+#pragma GCC unroll 4
+    for (int h = 0; h < NV; ++h) l[h] = V::load(ls + h * N);
+#pragma GCC unroll 8
+    for (int i = 0; i < TT; ++i)
+#pragma GCC unroll 4
+      for (int h = 0; h < NV; ++h) acc[i][h] = V::fmadd(l[h], V::loadu(rs + h * N - i), acc[i][h]);
+    ls += lp;
+    rs += rp;
+  }
+  if (out != nullptr) {
+#pragma GCC unroll 8
+    for (int i = 0; i < TT; ++i) {
+      if (i >= nk) break;
+#pragma GCC unroll 4
+      for (int h = 0; h < NV; ++h) {
+        const R v = V::mul(acc[i][h], scale);
+        if (stream)
+          Io::stream(out + i * plane + h * N, v);
+        else
+          Io::storeu(out + i * plane + h * N, v);
+      }
+    }
+  } else {
+#pragma GCC unroll 8
+    for (int i = 0; i < TT; ++i)
+#pragma GCC unroll 4
+      for (int h = 0; h < NV; ++h) V::store(sb + (i * NV + h) * N, acc[i][h]);
+  }
+}
+
+template <class E>
+using FwdLineTileFn = void (*)(const sv::compute_t<E>*, int64_t, const sv::compute_t<E>*, int64_t, int64_t, E*,
+                               int64_t, int, bool, typename sv::Vec<sv::compute_t<E>>::R, sv::compute_t<E>*);
+
+// Displacements per line tile: Tune::fwd_line_acc accumulators over NV vectors.
+template <class E>
+constexpr int line_tile_max() {
+  return static_cast<int>(max64(1, Tune::fwd_line_acc / line_vectors<E>()));
+}
+
+template <class E, int TT>
+FwdLineTileFn<E> line_tile_for() {
+  if constexpr (TT <= line_tile_max<E>()) return &fwd_line_tile<E, TT>;
+  return nullptr;
+}
+
+template <class E>
+FwdLineTileFn<E> pick_line_tile(int64_t tt) {
+  switch (tt) {
+    case 1: return line_tile_for<E, 1>();
+    case 2: return line_tile_for<E, 2>();
+    case 3: return line_tile_for<E, 3>();
+    case 4: return line_tile_for<E, 4>();
+    case 5: return line_tile_for<E, 5>();
+    case 6: return line_tile_for<E, 6>();
+    default: return line_tile_for<E, 7>();
+  }
+}
+
 template <class E>
 void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   using T = sv::compute_t<E>;
@@ -326,19 +415,26 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   // Diagonals t in [tmin, tmin + nt) cover k = l + t in [0, D) for every lane;
   // direct: tile rows are the displacements k in [0, nt).
   const bool direct = narrow_band(D);
+  // x vectors per output line (see the x loops)
+  constexpr int64_t NV = line_vectors<E>(), P = NV * N;
+  // Direct bands on paths with line tiles: tiles of TT displacements by one line.
+  const bool lines = direct && Tune::fwd_lines;
   const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
-  const int64_t ntiles = ceil_div(nd, Tune::fwd_tt);
-  const int64_t TT = max64(2, round_up(ceil_div(nd, ntiles), 2)), nt = ntiles * TT;
-  const FwdTileFn<T> tile = pick_fwd_tile<T>(TT, direct);
-  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, N);
+  const int64_t tt_max = lines ? min64(line_tile_max<E>(), 7) : Tune::fwd_tt;  // (pick_line_tile: 1..7)
+  const int64_t ntiles = ceil_div(nd, tt_max);
+  const int64_t TT = lines ? ceil_div(nd, ntiles) : max64(2, round_up(ceil_div(nd, ntiles), 2));
+  const int64_t nt = ntiles * TT;
+  const FwdTileFn<T> tile = lines ? nullptr : pick_fwd_tile<T>(TT, direct);
+  const FwdLineTileFn<E> line_tile = lines ? pick_line_tile<E>(TT) : nullptr;
+  // Columns staged per class: x vectors, or whole lines for the line tiles.
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, lines ? P : N);
   // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
   const int64_t jlo = -(tmin + nt - 1);
   const int64_t lp = odd_pitch<T>(xp_max, N), rp = odd_pitch<T>(xp_max + N - 1 - jlo, N);
   Carver<T> cv;
   // (+4 rows: the tile prefetches 4 channels ahead)
   const int64_t o_ls = cv.take((cg + 4) * lp), o_rs = cv.take((cg + 4) * rp);
-  // x vectors per output line (see the x loop), two groups of them in SB
-  constexpr int64_t NV = line_vectors<E>(), P = NV * N;
+  // two groups of NV x vectors in SB
   const int64_t o_sb = cv.take(2 * NV * nt * N);
   T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
   T* const LS = buf + o_ls;
@@ -352,16 +448,16 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
     zero_rows(p.out, s, s.G * DA, b, g * DA, g * DA + kp, y);
     zero_rows(p.out, s, s.G * DA, b, g * DA + kp + D, (g + 1) * DA, y);
     for (int64_t r = 0; r < S && r < W; ++r) {
-      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N);
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N), Xs = lines ? round_up(Xn, P) : Xp;
       const int64_t jb = r - live.min_disp;  // right position of class column j' = 0
       for (int64_t c = 0; c < cg; ++c) {
         if (r == 0 && c + Tune::stage_prefetch < cg) {
           prefetch_row(plane_row(p.left, s, s.C, b, g * cg + c + Tune::stage_prefetch, y), W);
           prefetch_row(plane_row(p.right, s, s.C, b, g * cg + c + Tune::stage_prefetch, y), W);
         }
-        stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xp, LS + c * lp);
+        stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r, S, 0, W, Xs, LS + c * lp);
         stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb + S * jlo, S, 0, W,
-                  Xp + N - 1 - jlo, RS + c * rp);
+                  Xs + N - 1 - jlo, RS + c * rp);
       }
       // out[k][x] of an x vector at x0 from its diagonals in sb; 0 where x - d_k is
       // off the row. Written in slices during the next group's tiles (emit_group),
@@ -418,6 +514,48 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
           }
         }
       };
+      if (lines) {
+        // Line tiles, emitted as they finish: from the registers where every lane
+        // of the tile pairs on the row (the whole line, planes k in [kf0, kf1) of
+        // both ends), else through SB with the band-end masks as in emit_group.
+        const bool line_aligned = (reinterpret_cast<uintptr_t>(row0) & (Io::kBytes - 1)) == 0;
+        for (int64_t x0 = 0; x0 < Xp; x0 += P) {
+          const int nv = static_cast<int>(min64(NV, (Xp - x0) / N));
+          const int nx_last = static_cast<int>(min64(N, Xn - (x0 + (NV - 1) * N)));
+          // Lanes [0, N) of vectors 0 and NV - 1 pair on the row for k in [kf0, kf1).
+          const int64_t kf0 = x0 + P - e0, kf1 = x0 - a0 + 1;
+          const bool whole = S == 1 && nv == NV && nx_last == N &&
+                             (!stream_out || (planes_aligned && line_aligned));
+          for (int64_t it = 0; it < ntiles; ++it) {
+            const int64_t k0 = it * TT, nk = min64(TT, D - k0);
+            E* const prow = row0 + k0 * plane;
+            // Skip a tile whose right columns j' = x0 + l - k all lie off the row.
+            const int64_t jfirst = jb + S * (x0 - (k0 + nk - 1)), jlast = jb + S * (x0 + P - 1 - k0);
+            const bool none = jlast < 0 || jfirst >= W;
+            if (!none && whole && k0 >= kf0 && k0 + nk <= kf1) {
+              line_tile(LS + x0, lp, RS + (x0 - k0 - jlo), rp, cg, prow + x0, plane, static_cast<int>(nk),
+                        stream_out, scale, nullptr);
+              continue;
+            }
+            if (!none)
+              line_tile(LS + x0, lp, RS + (x0 - k0 - jlo), rp, cg, nullptr, plane, static_cast<int>(nk),
+                        stream_out, scale, SB);
+            for (int64_t i = 0; i < nk; ++i) {
+              const int64_t k = k0 + i;
+              for (int h = 0; h < nv; ++h) {
+                const int64_t xh = x0 + h * N;
+                const int nx = static_cast<int>(min64(N, Xn - xh));
+                const int a = static_cast<int>(clamp64(a0 + k - xh, 0, nx));
+                const int e = static_cast<int>(clamp64(e0 + k - xh, a, nx));
+                const typename V::R v =
+                    !none && a < e ? V::keep(V::mul(V::load(SB + (i * NV + h) * N), scale), a, e) : V::zero();
+                store_lanes(prow + i * plane, r + S * xh, S, v, nx, stream_out);
+              }
+            }
+          }
+        }
+        continue;
+      }
       for (int64_t x0 = 0; x0 < Xp; x0 += P) {
         T* const cur = SB + ((x0 / P) % 2) * NV * nt * N;
         const T* const prev = SB + ((x0 / P + 1) % 2) * NV * nt * N;
@@ -691,6 +829,195 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   sv::stream_fence();
 }
 
+// ---------------------------------------------------------------------------
+// Backward with x in the lanes (Tune::bwd_lines_max_d), the same sums as backward_lanes
+// from plain (untransposed) row copies, each gradient row written from the
+// registers in whole lines:
+//     grad_left[c][x']  = sum_k G'[k][x']     * RS[c][x' - k]
+//     grad_right[c][j'] = sum_k G'[k][j' + k] * LS[c][j' + k]
+// A tile is CB channels by one output line (NV vectors); step k loads NV G' vectors
+// and CB NV copy vectors (unaligned, DIR = -1 left, +1 right: vfmadd231ps with a
+// memory operand on avx2) for CB NV FMAs, D steps, k ascending. Against
+// backward_lanes: no transposing copies (pack) nor transposing stores, no ramp
+// steps, at one load per FMA. Off-row pairs multiply a zeroed G' by a zeroed copy
+// value as there.
+template <class E, int CB, int DIR>
+void bwd_line_tile(const sv::compute_t<E>* g, int64_t gstep, const sv::compute_t<E>* rows, int64_t cp, int64_t D,
+                   E* out, int64_t plane, bool stream, typename sv::Vec<sv::compute_t<E>>::R scale,
+                   sv::compute_t<E>* sb) {
+  using T = sv::compute_t<E>;
+  using V = sv::Vec<T>;
+  using R = typename V::R;
+  using Io = sv::Io<E>;
+  constexpr int N = V::N;
+  constexpr int NV = static_cast<int>(line_vectors<E>());
+  R acc[CB][NV];
+#pragma GCC unroll 8
+  for (int c = 0; c < CB; ++c)
+#pragma GCC unroll 4
+    for (int h = 0; h < NV; ++h) acc[c][h] = V::zero();
+  // The line the next tile (next line, same channels) starts on, for every row.
+#pragma GCC unroll 8
+  for (int c = 0; c < CB; ++c) __builtin_prefetch(rows + c * cp + (DIR < 0 ? 2 * NV * N - 1 : D + 2 * NV * N));
+  for (int64_t k = 0; k < D; ++k) {
+    const T* gk = g + k * gstep;
+    R gv[NV];
+#pragma GCC unroll 4
+    for (int h = 0; h < NV; ++h) gv[h] = V::loadu(gk + h * N);
+    const T* rk = rows + DIR * k;
+#pragma GCC unroll 8
+    for (int c = 0; c < CB; ++c)
+#pragma GCC unroll 4
+      for (int h = 0; h < NV; ++h) acc[c][h] = V::fmadd(gv[h], V::loadu(rk + c * cp + h * N), acc[c][h]);
+  }
+  if (out != nullptr) {
+#pragma GCC unroll 8
+    for (int c = 0; c < CB; ++c)
+#pragma GCC unroll 4
+      for (int h = 0; h < NV; ++h) {
+        const R v = V::mul(acc[c][h], scale);
+        if (stream)
+          Io::stream(out + c * plane + h * N, v);
+        else
+          Io::storeu(out + c * plane + h * N, v);
+      }
+  } else {
+#pragma GCC unroll 8
+    for (int c = 0; c < CB; ++c)
+#pragma GCC unroll 4
+      for (int h = 0; h < NV; ++h) V::store(sb + (c * NV + h) * N, acc[c][h]);
+  }
+}
+
+template <class E>
+using BwdLineTileFn = void (*)(const sv::compute_t<E>*, int64_t, const sv::compute_t<E>*, int64_t, int64_t, E*,
+                               int64_t, bool, typename sv::Vec<sv::compute_t<E>>::R, sv::compute_t<E>*);
+
+// Channels per backward line tile: Tune::bwd_line_acc accumulators over NV vectors (at most 7).
+template <class E>
+constexpr int64_t bwd_line_channels() {
+  return min64(7, max64(1, Tune::bwd_line_acc / line_vectors<E>()));
+}
+
+template <class E, int CB, int DIR>
+BwdLineTileFn<E> bwd_line_tile_for() {
+  if constexpr (CB <= bwd_line_channels<E>()) return &bwd_line_tile<E, CB, DIR>;
+  return nullptr;
+}
+
+template <class E, int DIR>
+BwdLineTileFn<E> pick_bwd_line_tile(int64_t cb) {
+  switch (cb) {
+    case 1: return bwd_line_tile_for<E, 1, DIR>();
+    case 2: return bwd_line_tile_for<E, 2, DIR>();
+    case 3: return bwd_line_tile_for<E, 3, DIR>();
+    case 4: return bwd_line_tile_for<E, 4, DIR>();
+    case 5: return bwd_line_tile_for<E, 5, DIR>();
+    case 6: return bwd_line_tile_for<E, 6, DIR>();
+    default: return bwd_line_tile_for<E, 7, DIR>();
+  }
+}
+
+template <class E>
+void backward_lines(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end, const Live& live) {
+  using T = sv::compute_t<E>;
+  using V = sv::Vec<T>;
+  using Io = sv::Io<E>;
+  constexpr int N = V::N;
+  constexpr int64_t NV = line_vectors<E>(), P = NV * N;
+  const int64_t cg = s.C / s.G, W = s.W, S = s.stride, D = live.D, DA = s.D, kp = live.k0;
+  // Channel blocks [cb0[i], cb0[i + 1]) of balanced sizes up to bwd_line_channels.
+  const int64_t nblocks = ceil_div(cg, bwd_line_channels<E>());
+  const int64_t xn_max = ceil_div(W, S), xs_max = round_up(xn_max, P);
+  const int64_t shift = ceil_div(live.min_disp < 0 ? -live.min_disp : live.min_disp, S) + 1;
+  // G' columns x' in [wlo, whi) with wlo >= -shift and whi <= xs_max + shift + D + P.
+  const int64_t gpitch = odd_pitch<T>(xs_max + 2 * shift + D + 2 * P, N);
+  const int64_t cpitch = odd_pitch<T>(xs_max + D + P, N);
+  Carver<T> cv;
+  const int64_t o_g = cv.take(D * gpitch), o_c = cv.take(cg * cpitch), o_sb = cv.take(8 * P);
+  T* const buf = static_cast<T*>(thread_scratch(size_t(cv.total) * sizeof(T)));
+  T* const GR = buf + o_g;  // G'[k][x' - wlo]
+  T* const CT = buf + o_c;  // RS[c][j' + D - 1] or LS[c][x' - jl] (one at a time)
+  T* const SB = buf + o_sb;
+  const bool stream_out = stream_backward<E>(s);
+  const int64_t plane = s.H * s.W;
+  const bool planes_aligned = (plane * int64_t(sizeof(E))) % Io::kBytes == 0;
+  const typename V::R scale = V::set1(T(1) / T(cg));
+  // Writes one gradient's class row: lines q0 = 0, P, .. of nq columns at positions
+  // pos0 + S q of channel rows first_row + c plane, tile_at(q0, c0, nc, out, sb) per
+  // line and channel block.
+  auto gradient = [&](auto tile_at, E* first_row, int64_t nq, int64_t pos0) {
+    const bool aligned = (reinterpret_cast<uintptr_t>(first_row + pos0) & (Io::kBytes - 1)) == 0;
+    for (int64_t q0 = 0; q0 < nq; q0 += P) {
+      const bool whole = S == 1 && nq - q0 >= P && (!stream_out || (planes_aligned && aligned));
+      for (int64_t bl = 0; bl < nblocks; ++bl) {
+        const int64_t c0 = bl * cg / nblocks, nc = (bl + 1) * cg / nblocks - c0;
+        E* const out = first_row + c0 * plane;
+        if (whole) {
+          tile_at(q0, c0, nc, out + pos0 + q0, nullptr);
+          continue;
+        }
+        tile_at(q0, c0, nc, nullptr, SB);
+        for (int64_t c = 0; c < nc; ++c)
+          for (int64_t h = 0; h < NV; ++h) {
+            const int64_t q = q0 + h * N;
+            if (q >= nq) break;
+            store_lanes(out + c * plane, pos0 + S * q, S, V::mul(V::load(SB + (c * NV + h) * N), scale),
+                        static_cast<int>(min64(N, nq - q)), stream_out);
+          }
+      }
+    }
+  };
+  for (int64_t item = begin; item < end; ++item) {
+    const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
+      const int64_t Xn = r < W ? ceil_div(W - r, S) : 0, Xs = round_up(Xn, P);
+      const int64_t jb = r - live.min_disp;  // position of class column j' = 0
+      const int64_t jl = ceil_div_s(-jb, S), jh = ceil_div_s(W - jb, S);
+      const int64_t Js = round_up(max64(jh - jl, 0), P);
+      const int64_t wlo = min64(0, jl), whi = max64(Xs, jl + Js + D + P);
+      // (The rows prefetched a few ahead, as in the forward's copies.)
+      constexpr int64_t ahead = Tune::stage_prefetch;
+      for (int64_t k = 0; k < D; ++k) {
+        const int64_t d = live.min_disp + k * S;
+        if (r == 0 && k + ahead < D) prefetch_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + k + ahead, y), W);
+        if (r == 0 && k + ahead >= D && k + ahead - D < cg && p.grad_left)
+          prefetch_row(plane_row(p.right, s, s.C, b, g * cg + k + ahead - D, y), W);
+        stage_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + k, y), r + S * wlo, S,
+                  max64(0, d), min64(W, W + d), whi - wlo, GR + k * gpitch);
+      }
+      auto prefetch_copy = [&](const E* src, int64_t c) {
+        if (r == 0 && c + ahead < cg) prefetch_row(plane_row(src, s, s.C, b, g * cg + c + ahead, y), W);
+      };
+      if (p.grad_left && Xn > 0) {
+        for (int64_t c = 0; c < cg; ++c) {  // j' in [-(D - 1), Xs)
+          prefetch_copy(p.right, c);
+          stage_row(plane_row(p.right, s, s.C, b, g * cg + c, y), jb - S * (D - 1), S, 0, W, Xs + D - 1,
+                    CT + c * cpitch);
+        }
+        gradient([&](int64_t x0, int64_t c0, int64_t nc, E* out, T* sb) {
+                   pick_bwd_line_tile<E, -1>(nc)(GR + (x0 - wlo), gpitch, CT + c0 * cpitch + x0 + D - 1, cpitch, D,
+                                                 out, plane, stream_out, scale, sb);
+                 },
+                 plane_row(p.grad_left, s, s.C, b, g * cg, y), Xn, r);
+      }
+      if (p.grad_right && jh > jl) {
+        for (int64_t c = 0; c < cg; ++c) {  // x' in [jl, jl + Js + D - 1)
+          prefetch_copy(p.left, c);
+          stage_row(plane_row(p.left, s, s.C, b, g * cg + c, y), r + S * jl, S, 0, W, Js + D - 1,
+                    CT + c * cpitch);
+        }
+        gradient([&](int64_t j0, int64_t c0, int64_t nc, E* out, T* sb) {
+                   pick_bwd_line_tile<E, 1>(nc)(GR + (jl + j0 - wlo), gpitch + 1, CT + c0 * cpitch + j0, cpitch, D,
+                                                out, plane, stream_out, scale, sb);
+                 },
+                 plane_row(p.grad_right, s, s.C, b, g * cg, y), jh - jl, jb + S * jl);
+      }
+    }
+  }
+  sv::stream_fence();
+}
+
 template <class E>
 void backward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   const Live live = live_band(s);
@@ -702,7 +1029,14 @@ void backward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) 
     }
     return;
   }
-  backward_lanes(s, p, begin, end, live);
+  // Groups of one channel vector or less keep backward_lanes (its channels fill the
+  // lanes; x-in-the-lanes tiles of so few channels have too few accumulators), and so
+  // do wide bands (at one load per FMA backward_lines is the slower one there).
+  const bool one = s.C / s.G <= sv::Vec<sv::compute_t<E>>::N;
+  if (!one && live.D <= Tune::bwd_lines_max_d)
+    backward_lines(s, p, begin, end, live);
+  else
+    backward_lanes(s, p, begin, end, live);
 }
 
 const Kernels table = {

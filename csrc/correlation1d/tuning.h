@@ -18,6 +18,17 @@ struct Tuning {
   // Largest band (D) run without the diagonals (see narrow_band): every band, where
   // no gather instruction exists.
   static constexpr int64_t narrow_fwd = int64_t(1) << 30;
+  // Direct bands in line tiles (fwd_line_tile: fwd_line_acc accumulators over the
+  // vectors of one output line, stored from the registers) instead of fwd_tile's
+  // columns stored through SB. Off where not measured.
+  static constexpr bool fwd_lines = false;
+  static constexpr int fwd_line_acc = sv::kRegisters - 2;
+  // The backward with x in the lanes (backward_lines: bwd_line_acc accumulators over
+  // the vectors of one gradient line) instead of the channels (backward_lanes), for
+  // groups of more than one channel vector and bands of up to bwd_lines_max_d
+  // displacements. Off (0) where not measured.
+  static constexpr int64_t bwd_lines_max_d = 0;
+  static constexpr int bwd_line_acc = sv::kRegisters - 2;
   // Channels ahead that the row copies prefetch (2-12 measured on the Xeon, 2 best).
   static constexpr int64_t stage_prefetch = 2;
   // Store policy (see stream_forward): outputs of at least stream_bytes, the forward
@@ -48,6 +59,11 @@ struct Tuning<::edgestereo::Isa::avx2> {
   // with the diagonals, the residual (D = 21) 43.2 against 46.9 (the old crossover,
   // 8, was measured on the Xeon).
   static constexpr int64_t narrow_fwd = 48;
+  // (measurement: see the commit adding it)
+  static constexpr bool fwd_lines = true;
+  static constexpr int fwd_line_acc = 14;
+  static constexpr int64_t bwd_lines_max_d = 48;
+  static constexpr int bwd_line_acc = 14;
   static constexpr int64_t stage_prefetch = 2;
   // Store policy. A 32-byte vector is half a 64-byte line, and a streamed half line
   // costs a partial write-combining flush unless the other half follows at once:
@@ -69,6 +85,10 @@ struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr bool bwd_by_row_x1 = false, bwd_by_row_x2 = false;  // (no AVX-512 CPU measured)
   static constexpr int rows_x1 = 28, rows_x2 = 14;
   static constexpr int64_t narrow_fwd = 16;  // measured on the Xeon at the main and residual sizes
+  static constexpr bool fwd_lines = false;     // (not measured on an AVX-512 CPU)
+  static constexpr int fwd_line_acc = 28;
+  static constexpr int64_t bwd_lines_max_d = 0;  // (not measured on an AVX-512 CPU)
+  static constexpr int bwd_line_acc = 28;
   static constexpr int64_t stage_prefetch = 2;
   // Streaming stores everywhere, as on the Xeon before the policy existed (a 64-byte
   // vector is one whole line per visit).
