@@ -40,10 +40,27 @@ ARCH = {"x86_64": "x86", "amd64": "x86", "aarch64": "arm", "arm64": "arm"}.get(M
 ISA_ARCH = {"avx2": "x86", "avx512": "x86", "neon": "arm"}
 
 
+# EDGESTEREO_ISAS=portable,avx2 (a comma list) builds only those paths (portable always):
+# the sanitizer run (tests/sanitize.sh) builds only the paths its CPU can run, which
+# halves its build. The shipped build compiles every path of the architecture; a path
+# left out reads as unsupported at run time (csrc/isa.h).
+_requested = os.environ.get("EDGESTEREO_ISAS", "").strip()
+SELECTED = ({name.strip() for name in _requested.split(",") if name.strip()} | {"portable"}
+            if _requested else set(ISA_ARCH) | {"portable"})
+_unknown = SELECTED - set(ISA_ARCH) - {"portable"}
+if _unknown:
+    raise SystemExit(f"EDGESTEREO_ISAS: expected names from {sorted(ISA_ARCH)} and 'portable', "
+                     f"got {sorted(_unknown)}")
+if "avx512" in SELECTED and "avx2" not in SELECTED:
+    # The x86 paths are ordered (a CPU with avx512 runs avx2): what runs is always a prefix.
+    raise SystemExit("EDGESTEREO_ISAS: avx512 needs avx2 in the build too")
+LEFT_OUT = sorted(isa for isa, arch in ISA_ARCH.items() if arch == ARCH and isa not in SELECTED)
+
+
 def wanted(path: str) -> bool:
     name = os.path.splitext(os.path.basename(path))[0]
     isa = name[len("kernels_"):] if name.startswith("kernels_") else None
-    return isa not in ISA_ARCH or ISA_ARCH[isa] == ARCH
+    return isa not in ISA_ARCH or (ISA_ARCH[isa] == ARCH and isa in SELECTED)
 
 
 sources = sorted(p for p in glob.glob(os.path.join("csrc", "**", "*.cpp"), recursive=True)
@@ -57,12 +74,15 @@ cxx_flags = [
     f"-DTORCH_TARGET_VERSION={TORCH_TARGET_VERSION}",
     f"-DEDGESTEREO_PY_LIMITED_API={PY_LIMITED_API}",
 ]
+cxx_flags += [f"-DES_WITHOUT_{isa.upper()}" for isa in LEFT_OUT]
 link_flags = []
 if os.environ.get("EDGESTEREO_SANITIZE"):
     # ASan + UBSan build for the memory-safety test run (see .ci/run).
     # (Output cache off by default there: each buffer is freed at once, so a use after
     # free is caught.)
-    cxx_flags += ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g",
+    # -O1 (ASan's advice): half the compile time of -O3 for the same reports.
+    cxx_flags = [flag for flag in cxx_flags if flag != "-O3"]
+    cxx_flags += ["-O1", "-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g",
                   "-DEDGESTEREO_NO_OUTPUT_CACHE"]
     link_flags += ["-fsanitize=address,undefined"]
 
@@ -75,6 +95,7 @@ def write_build_info() -> None:
         "TORCH_TARGET_VERSION": f"{TORCH_TARGET[0]}.{TORCH_TARGET[1]}",
         "PLATFORM": sysconfig.get_platform(),
         "MACHINE": MACHINE,
+        "ISAS_LEFT_OUT": LEFT_OUT,
         "PYTHON_ABI": f"{PY_LIMITED_TAG}-abi3",
     }
     lines = ['"""Written by setup.py at build time: what edgestereo_ops._C was built for."""']

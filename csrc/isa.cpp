@@ -18,7 +18,8 @@ Isa parse(const std::string& name, bool* ok) {
   return Isa::portable;
 }
 
-Isa detect() {
+// The best path this CPU runs, whatever the build compiles.
+Isa detect_cpu() {
 #if ES_ARCH_X86
   // __builtin_cpu_supports also checks that the OS saves the wider registers.
   __builtin_cpu_init();
@@ -34,6 +35,36 @@ Isa detect() {
   return Isa::neon;
 #endif
   // Other architectures have only the portable path.
+  return Isa::portable;
+}
+
+bool cpu_runs(Isa isa) {
+  static const Isa best = detect_cpu();
+  switch (isa) {
+    case Isa::portable: return true;
+    // The x86 paths are ordered: a CPU with avx512 runs avx2 as well.
+    case Isa::avx2:
+    case Isa::avx512: return ES_ARCH_X86 && int(isa) <= int(best);
+    case Isa::neon: return ES_ARCH_ARM && best == Isa::neon;
+  }
+  return false;
+}
+
+// Whether this build has the path's kernels (a build may leave one out: EDGESTEREO_ISAS).
+bool compiled(Isa isa) {
+  switch (isa) {
+    case Isa::portable: return true;
+    case Isa::avx2: return ES_HAS_AVX2;
+    case Isa::avx512: return ES_HAS_AVX512;
+    case Isa::neon: return ES_HAS_NEON;
+  }
+  return false;
+}
+
+Isa detect() {
+  for (Isa isa : {Isa::avx512, Isa::avx2, Isa::neon}) {
+    if (compiled(isa) && cpu_runs(isa)) return isa;
+  }
   return Isa::portable;
 }
 
@@ -61,17 +92,7 @@ Isa best_supported_isa() {
   return best;
 }
 
-bool isa_supported(Isa isa) {
-  const Isa best = best_supported_isa();
-  switch (isa) {
-    case Isa::portable: return true;
-    // The x86 paths are ordered: a CPU with avx512 runs avx2 as well.
-    case Isa::avx2:
-    case Isa::avx512: return ES_ARCH_X86 && int(isa) <= int(best);
-    case Isa::neon: return ES_ARCH_ARM && best == Isa::neon;
-  }
-  return false;
-}
+bool isa_supported(Isa isa) { return compiled(isa) && cpu_runs(isa); }
 
 Isa active_isa() { return static_cast<Isa>(active().load(std::memory_order_relaxed)); }
 
@@ -88,9 +109,10 @@ std::string set_active_isa(const std::string& name) {
   bool ok = false;
   Isa wanted = parse(name, &ok);
   ES_CHECK_VALUE(ok, "isa: expected one of 'portable', 'avx2', 'avx512', 'neon', got '", name, "'");
-  ES_CHECK_VALUE(isa_supported(wanted), "isa: '",
-                 name, "' is not supported by this CPU (best: '", isa_name(best_supported_isa()),
-                 "')");
+  ES_CHECK_VALUE(cpu_runs(wanted), "isa: '", name, "' is not supported by this CPU (best: '",
+                 isa_name(best_supported_isa()), "')");
+  ES_CHECK_VALUE(compiled(wanted), "isa: '", name,
+                 "' was left out of this build (EDGESTEREO_ISAS when it was built)");
   return isa_name(static_cast<Isa>(active().exchange(static_cast<int>(wanted))));
 }
 

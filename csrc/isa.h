@@ -20,20 +20,41 @@
 // The paths this build compiles kernels for, each X(name) with Isa::name and
 // csrc/simd/<name>.h. Portable everywhere; the x86 paths (csrc/simd/kernels_avx2.cpp,
 // kernels_avx512.cpp) on x86-64 only, neon (kernels_neon.cpp) on AArch64 only:
-// setup.py picks the kernel files per architecture.
+// setup.py picks the kernel files per architecture. A build may leave a path out
+// (EDGESTEREO_ISAS, see setup.py: the sanitizer run builds only the paths its CPU runs);
+// setup.py then defines ES_WITHOUT_<PATH> and the path is reported as unsupported.
 #if defined(__x86_64__) || defined(_M_X64)
 #define ES_ARCH_X86 1
 #define ES_ARCH_ARM 0
-#define ES_COMPILED_ISAS(X) X(portable) X(avx2) X(avx512)
 #elif defined(__aarch64__)
 #define ES_ARCH_X86 0
 #define ES_ARCH_ARM 1
-#define ES_COMPILED_ISAS(X) X(portable) X(neon)
 #else
 #define ES_ARCH_X86 0
 #define ES_ARCH_ARM 0
-#define ES_COMPILED_ISAS(X) X(portable)
 #endif
+#if ES_ARCH_X86 && !defined(ES_WITHOUT_AVX2)
+#define ES_HAS_AVX2 1
+#define ES_X_AVX2(X) X(avx2)
+#else
+#define ES_HAS_AVX2 0
+#define ES_X_AVX2(X)
+#endif
+#if ES_ARCH_X86 && !defined(ES_WITHOUT_AVX512)
+#define ES_HAS_AVX512 1
+#define ES_X_AVX512(X) X(avx512)
+#else
+#define ES_HAS_AVX512 0
+#define ES_X_AVX512(X)
+#endif
+#if ES_ARCH_ARM && !defined(ES_WITHOUT_NEON)
+#define ES_HAS_NEON 1
+#define ES_X_NEON(X) X(neon)
+#else
+#define ES_HAS_NEON 0
+#define ES_X_NEON(X)
+#endif
+#define ES_COMPILED_ISAS(X) X(portable) ES_X_AVX2(X) ES_X_AVX512(X) ES_X_NEON(X)
 
 namespace edgestereo {
 

@@ -29,7 +29,15 @@ find "$src" -mindepth 1 -maxdepth 1 ! -name build -exec rm -rf {} +
 # The sources as git sees them (tracked and new files, not build products).
 git ls-files -z --cached --others --exclude-standard | xargs -0 cp -p --parents -t "$src"
 
-echo "sanitize: building the ASan+UBSan extension in $src"
+# Only the SIMD paths this CPU runs (the others could not be tested here): the paths
+# the installed build reports, or every path when none is installed. EDGESTEREO_ISAS
+# set by the caller wins.
+if [ -z "${EDGESTEREO_ISAS:-}" ]; then
+  EDGESTEREO_ISAS=$(cd /tmp && "$PYTHON" -c \
+    "import edgestereo_ops as eo; print(','.join(eo.supported_cpu_capabilities()))" 2>/dev/null || true)
+fi
+export EDGESTEREO_ISAS
+echo "sanitize: building the ASan+UBSan extension in $src (paths: ${EDGESTEREO_ISAS:-all})"
 (cd "$src" && EDGESTEREO_SANITIZE=1 MAX_JOBS=2 "$PYTHON" setup.py -q build_ext --inplace \
   >"$logs/build.txt" 2>&1) || { tail -n 40 "$logs/build.txt"; echo "sanitize: build failed"; exit 1; }
 

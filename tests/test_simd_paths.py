@@ -47,6 +47,23 @@ def test_unsupported_or_unknown_path_is_refused():
     assert eo.cpu_capability() == previous
 
 
+def test_paths_left_out_of_the_build_are_refused():
+    # A build may leave SIMD paths out (EDGESTEREO_ISAS; the sanitizer run builds only
+    # the paths its CPU runs): they are never reported as supported and selecting one is
+    # a clear error, whether the CPU lacks the path or the build does.
+    info = pytest.importorskip("edgestereo_ops._build_info")
+    left_out = getattr(info, "ISAS_LEFT_OUT", [])
+    if not left_out:
+        pytest.skip("this build compiles every path of its architecture")
+    previous = eo.cpu_capability()
+    for name in left_out:
+        assert name not in supported_isas()
+        with pytest.raises(ValueError, match=f"isa: '{name}' (is not supported by this CPU|"
+                                             "was left out of this build)"):
+            eo.set_cpu_capability(name)
+    assert eo.cpu_capability() == previous
+
+
 def test_environment_selects_the_path_at_import():
     code = "import edgestereo_ops as eo; print(eo.cpu_capability())"
     for wanted, expect in (("portable", "portable"), ("sse9", eo.best_cpu_capability())):
