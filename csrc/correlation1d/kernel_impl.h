@@ -769,6 +769,26 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   int cur = 0;
   // A phase: tiles (x0 over [0, nt) by X, per channel block) writing OT[cur] while
   // the previous phase's result is written out; then this result becomes pending.
+  // The next item's gradient rows, prefetched a few lines per tile (where they are
+  // at most Tune::bwd_prefetch_next_bytes): short rows (group-wise: 48 rows of 512
+  // bytes, each in another plane) defeat the hardware prefetchers, and their copy
+  // otherwise waits out the memory latency row by row.
+  const int64_t row_lines = ceil_div(W * int64_t(sizeof(E)), 64) + 1;
+  const bool prefetch_next = D * row_lines * 64 <= Tune::bwd_prefetch_next_bytes;
+  const int64_t next_tiles = max64(1, 2 * S * ceil_div(cg, CB) * ceil_div(xt_max, X));
+  const int64_t next_per_tile = ceil_div(D * row_lines, next_tiles);
+  int64_t next_item = -1, next_k = 0;
+  auto prefetch_next_rows = [&] {
+    for (int64_t n = 0; n < next_per_tile && next_item >= 0; ++next_k) {
+      if (next_k == D) {
+        next_item = -1;
+        break;
+      }
+      const int64_t y = next_item % s.H, b = (next_item / s.H) % s.B, g = next_item / (s.H * s.B);
+      prefetch_row(plane_row(p.grad_out, s, s.G * DA, b, g * DA + kp + next_k, y), W);
+      n += row_lines;
+    }
+  };
   auto phase = [&](auto tile_at, int64_t nt, E* first_row, int64_t nq, int64_t pos0) {
     const int64_t tiles = ceil_div(cg, CB) * ceil_div(nt, X);
     const int64_t per_tile = ceil_div(pending.blocks(), max64(tiles, 1));
@@ -776,6 +796,7 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
       for (int64_t x0 = 0; x0 < nt; x0 += X) {
         tile_at(x0, c0, OT[cur] + x0 * cpd + c0);
         pending.step(per_tile);
+        prefetch_next_rows();
       }
     pending.finish();
     pending = PendingStore<T, E>{OT[cur], first_row, cpd, nq, cg, s.H * s.W, pos0, S, T(1) / T(cg), stream_out};
@@ -783,6 +804,8 @@ void backward_lanes(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   };
   for (int64_t item = begin; item < end; ++item) {
     const int64_t y = item % s.H, b = (item / s.H) % s.B, g = item / (s.H * s.B);
+    next_item = prefetch_next && item + 1 < end ? item + 1 : -1;
+    next_k = 0;
     for (int64_t r = 0; r < S; ++r) {  // every class: grad_right classes are (r - min) mod S
       const int64_t Xn = r < W ? ceil_div(W - r, S) : 0, Xt = round_up(Xn, X);
       const int64_t jb = r - live.min_disp;  // position of class column j' = 0

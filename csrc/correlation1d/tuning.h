@@ -29,6 +29,9 @@ struct Tuning {
   // displacements. Off (0) where not measured.
   static constexpr int64_t bwd_lines_max_d = 0;
   static constexpr int bwd_line_acc = sv::kRegisters - 2;
+  // backward_lanes prefetches the next item's gradient rows when they take at most
+  // this many bytes (0: never; not measured).
+  static constexpr int64_t bwd_prefetch_next_bytes = 0;
   // Channels ahead that the row copies prefetch (2-12 measured on the Xeon, 2 best).
   static constexpr int64_t stage_prefetch = 2;
   // Store policy (see stream_forward): outputs of at least stream_bytes, the forward
@@ -64,6 +67,7 @@ struct Tuning<::edgestereo::Isa::avx2> {
   static constexpr int fwd_line_acc = 14;
   static constexpr int64_t bwd_lines_max_d = 48;
   static constexpr int bwd_line_acc = 14;
+  static constexpr int64_t bwd_prefetch_next_bytes = int64_t(64) << 10;
   static constexpr int64_t stage_prefetch = 2;
   // Store policy. A 32-byte vector is half a 64-byte line, and a streamed half line
   // costs a partial write-combining flush unless the other half follows at once:
@@ -89,6 +93,7 @@ struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int fwd_line_acc = 28;
   static constexpr int64_t bwd_lines_max_d = 0;  // (not measured on an AVX-512 CPU)
   static constexpr int bwd_line_acc = 28;
+  static constexpr int64_t bwd_prefetch_next_bytes = 0;
   static constexpr int64_t stage_prefetch = 2;
   // Streaming stores everywhere, as on the Xeon before the policy existed (a 64-byte
   // vector is one whole line per visit).
