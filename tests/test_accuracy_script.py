@@ -103,3 +103,33 @@ def test_scene_difficulty_scores_the_matcher_it_is_given(capsys):
     mod.main(["--pairs", "1", "--height", "24", "--width", "48", "--textures", "procedural"])
     rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith("| ") and "/" in r and "scenes" not in r]
     assert len(rows) == len(mod.VARIANTS)
+
+
+def _readout():
+    spec = importlib.util.spec_from_file_location("volume_readout", ROOT / "bench" / "volume_readout.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_volume_readout_matches_the_networks_own_volume(capsys):
+    mod = _readout()
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny().eval()
+    g = torch.Generator().manual_seed(0)
+    img = torch.rand(1, 3, 24, 40, generator=g)
+    # A view against itself: the cosine of every feature vector with itself is 1, the largest
+    # cosine there is, so the winner is displacement 0 wherever the features are not zero.
+    d = mod.volume_matcher(model, cosine=True)(img, img, 96)
+    assert d.shape == (1, 1, 24, 40)
+    assert (d == 0).float().mean() > 0.9
+    # A shift of 2 pixels at 1/2 (4 at full resolution), textures left and right of the shift:
+    # the cosine winner is 4 px away from the left border on.
+    right = torch.roll(img, -4, dims=-1)
+    d = mod.volume_matcher(model, cosine=True, box=3)(img, right, 96)
+    assert d[..., 4:36].eq(4).float().mean() > 0.5
+    out = mod.network_matcher(model)(img, img, 96)
+    assert out.shape == (1, 1, 24, 40) and torch.isfinite(out).all()
+    mod.main(["--pairs", "1", "--height", "24", "--width", "48", "--textures", "procedural"])
+    rows = [r for r in capsys.readouterr().out.splitlines() if r.startswith(("| trained |", "| fresh"))]
+    assert len(rows) == 2 * len(mod.methods(model))
