@@ -79,15 +79,16 @@ def test_oakd_pairs_are_real_rectified_pairs():
     assert "disparity" not in p
 
 
-def _difficulty():
-    spec = importlib.util.spec_from_file_location("scene_difficulty", ROOT / "bench" / "scene_difficulty.py")
+def _bench_script(name: str):
+    """bench/<name>.py as a module (bench/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "bench" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
 
 
 def test_scene_difficulty_scores_the_matcher_it_is_given(capsys):
-    mod = _difficulty()
+    mod = _bench_script("scene_difficulty")
     from edgestereo.data.layered import make_layered_scene
 
     def oracle(left, right, max_disp):  # the ground truth of the scene these images come from
@@ -105,15 +106,8 @@ def test_scene_difficulty_scores_the_matcher_it_is_given(capsys):
     assert len(rows) == len(mod.VARIANTS)
 
 
-def _readout():
-    spec = importlib.util.spec_from_file_location("volume_readout", ROOT / "bench" / "volume_readout.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_volume_readout_matches_the_networks_own_volume(capsys):
-    mod = _readout()
+    mod = _bench_script("volume_readout")
     torch.manual_seed(0)
     model = EdgeStereo.tiny().eval()
     g = torch.Generator().manual_seed(0)
