@@ -118,22 +118,45 @@ void plan_row(const Shape& s, const S* disp, const Plan<T>& p, S* mask, int64_t 
 template <class T>
 struct Csr {
   int64_t* off;  // [W + 1]
-  int64_t* cur;  // [W], fill cursors
+  int64_t* cur;  // [W], fill cursors (of the first taps, on a monotone row)
+  int64_t* nb;   // [W + 1], second-tap counts, then their fill cursors
   int64_t* src;  // [2W]
   T* wt;         // [2W]
 };
 
+// Two counters per target, one per tap kind: with a constant or smooth disparity x's
+// second tap and x + 1's first land on the same target, and one shared counter made
+// each increment wait for the previous one's store (store-to-load forwarding: plan_csr
+// was ~35 cycles per x on Zen 3, a sixth of the backward, perf). Where the rows'
+// first taps do not decrease along x (wherever the disparity's slope is below 1), a
+// target's second-tap entries all come before its first-tap ones, so each kind fills
+// with its own cursors, again without a chain; other rows fill with one cursor per
+// target. Both orders are the same entries in increasing x: the same lists.
 template <class T>
 void plan_csr(const Plan<T>& p, int64_t W, const Csr<T>& q) {
-  for (int64_t t = 0; t <= W; ++t) q.off[t] = 0;
+  int64_t* na = q.off;  // first-tap counts at t + 1, turned into offsets in place
+  for (int64_t t = 0; t <= W; ++t) na[t] = q.nb[t] = 0;
+  bool mono = true;
+  int64_t last = -1;
   for (int64_t x = 0; x < W; ++x) {
-    if (p.wa[x] != T(0)) ++q.off[p.i0[x] + 1];
-    if (p.wb[x] != T(0)) ++q.off[p.i1[x] + 1];
+    const bool a = p.wa[x] != T(0), b = p.wb[x] != T(0);
+    na[p.i0[x] + 1] += a;
+    q.nb[p.i1[x] + 1] += b;
+    // The entry's "first-tap target" (i1 = i0 + 1 wherever both taps count).
+    const int64_t key = a ? p.i0[x] : p.i1[x] - 1;
+    mono &= !(a || b) || key >= last;
+    last = (a || b) ? key : last;
   }
+  int64_t sum = 0;
   for (int64_t t = 0; t < W; ++t) {
-    q.off[t + 1] += q.off[t];
-    q.cur[t] = q.off[t];
+    const int64_t ca = na[t + 1], cb = q.nb[t + 1];
+    q.cur[t] = mono ? sum + cb : sum;
+    q.nb[t] = sum;
+    sum += ca + cb;
+    q.off[t + 1] = sum;
   }
+  q.off[0] = 0;
+  int64_t* curb = mono ? q.nb : q.cur;
   for (int64_t x = 0; x < W; ++x) {
     if (p.wa[x] != T(0)) {
       const int64_t e = q.cur[p.i0[x]]++;
@@ -141,7 +164,7 @@ void plan_csr(const Plan<T>& p, int64_t W, const Csr<T>& q) {
       q.wt[e] = p.wa[x];
     }
     if (p.wb[x] != T(0)) {
-      const int64_t e = q.cur[p.i1[x]]++;
+      const int64_t e = curb[p.i1[x]]++;
       q.src[e] = x;
       q.wt[e] = p.wb[x];
     }
@@ -484,6 +507,7 @@ int64_t carve(const Shape& s, bool backward, bool half, char* base, Scratch<T, L
   if (backward) {
     sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
     sc->csr.cur = reinterpret_cast<int64_t*>(take(W * 8));
+    sc->csr.nb = reinterpret_cast<int64_t*>(take((W + 1) * 8));
     sc->csr.src = reinterpret_cast<int64_t*>(take(2 * W * 8));
     sc->csr.wt = reinterpret_cast<T*>(take(2 * W * sizeof(T)));
     sc->wins = reinterpret_cast<Window*>(take(nblk * sizeof(Window)));
@@ -653,7 +677,7 @@ void slope_block(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
   V::storeu(gd + x, acc);
 }
 
-// The same sums for lanes [xb, xe) in scalar code (blocks whose taps do not fit, tail),
+// The same sums for lanes [xb, xe) in scalar code (the portable path's rows),
 // four lanes at a time: each lane's sum over c = 0, 1, ... is one chain of dependent
 // FMAs, so one lane at a time runs at the FMA latency; four chains overlap.
 template <class T, class S>
@@ -732,6 +756,41 @@ void gather_block_n(const Rows<typename V::T>& r, const Window& win,
   }
 }
 
+// The disparity gradient of lanes [xb, xe) over the group's C channels (rows HW
+// apart), channel-inner: a lane's plan is loaded once for the group instead of once per
+// channel, and the group's lines of g are the ones its feature gradient reads in the
+// same pass. For the blocks whose taps do not fit and the row tail. Each lane sums
+// c = 0, 1, ... in turn, continuing the previous groups' sum in gd.
+template <class T, class S>
+inline void slope_range_rows(const Plan<T>& plan, const S* F, const S* g, T* gd, int64_t HW,
+                             int64_t C, bool first, int64_t xb, int64_t xe) {
+  if (C == 4) {
+    const S *F1 = F + HW, *F2 = F1 + HW, *F3 = F2 + HW;
+    const S *g1 = g + HW, *g2 = g1 + HW, *g3 = g2 + HW;
+    for (int64_t x = xb; x < xe; ++x) {
+      const int64_t a = plan.i0[x], b = plan.i1[x];
+      const T ga = plan.ga[x], gb = plan.gb[x];
+      T acc = first ? T(0) : gd[x];
+      acc += sv::to_compute(g[x]) * (ga * sv::to_compute(F[a]) + gb * sv::to_compute(F[b]));
+      acc += sv::to_compute(g1[x]) * (ga * sv::to_compute(F1[a]) + gb * sv::to_compute(F1[b]));
+      acc += sv::to_compute(g2[x]) * (ga * sv::to_compute(F2[a]) + gb * sv::to_compute(F2[b]));
+      acc += sv::to_compute(g3[x]) * (ga * sv::to_compute(F3[a]) + gb * sv::to_compute(F3[b]));
+      gd[x] = acc;
+    }
+    return;
+  }
+  for (int64_t x = xb; x < xe; ++x) {
+    const int64_t a = plan.i0[x], b = plan.i1[x];
+    const T ga = plan.ga[x], gb = plan.gb[x];
+    T acc = first ? T(0) : gd[x];
+    for (int64_t c = 0; c < C; ++c) {
+      const S* Fr = F + c * HW;
+      acc += sv::to_compute(g[c * HW + x]) * (ga * sv::to_compute(Fr[a]) + gb * sv::to_compute(Fr[b]));
+    }
+    gd[x] = acc;
+  }
+}
+
 template <class V, bool kStream, class S>
 void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T, V::N>& sc,
                        const Pointers<S>& p, typename V::T* gd) {
@@ -739,13 +798,21 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
   const int64_t nblk = r.W / L;
   const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
   // Runs of blocks that take the scalar code (rough disparities) go in one range for
-  // the group's channels, as in the forward; kf: the blocks done so far. (The
-  // disparity gradient of such blocks and of the tail is slope_rest's, over all
-  // channels at once.)
-  int64_t kf = 0;
+  // the group's channels, as in the forward; ks, kf: the blocks done so far by the
+  // disparity and the feature gradient.
+  int64_t ks = 0, kf = 0;
   for (int64_t k = 0; k < nblk; ++k) {
     const int64_t x = k * L;
-    if (gd && taps[k].win.n >= 0) slope_block<V>(r, sc.plan, taps[k], p.features, p.grad_out, gd, x);
+    if (gd && k >= ks) {
+      if (taps[k].win.n >= 0) {
+        slope_block<V>(r, sc.plan, taps[k], p.features, p.grad_out, gd, x);
+      } else {
+        ks = k + 1;
+        while (ks < nblk && taps[ks].win.n < 0) ++ks;
+        slope_range_rows(sc.plan, p.features + r.start, p.grad_out + r.start, gd, r.HW, r.C,
+                         r.first, x, ks * L);
+      }
+    }
     if (p.grad_features && k >= kf) {
       const Window& win = sc.wins[k];
       S* gf = p.grad_features;
@@ -760,47 +827,13 @@ void backward_row_simd(const Rows<typename V::T>& r, const Scratch<typename V::T
       }
     }
   }
+  if (gd) {
+    slope_range_rows(sc.plan, p.features + r.start, p.grad_out + r.start, gd, r.HW, r.C, r.first,
+                     nblk * L, r.W);
+  }
   if (p.grad_features) {
     scatter_range_rows(sc.csr, p.grad_out + r.start, p.grad_features + r.start, r.HW, r.C,
                        nblk * L, r.W);
-  }
-}
-
-// The disparity gradient of the lanes backward_row_simd leaves out (blocks whose taps
-// do not fit, the row tail), over all of the row's channels, channel-outer: one pass
-// along each channel's rows of F and g, adding that channel's term to gd. Each lane
-// still sums c = 0, 1, ... in turn (the same terms in the same order as slope_lanes),
-// but the C rows are visited one after the other: when the channel stride is a
-// multiple of 4 KB (544 x 960 floats is), the lines of all channels at one x share
-// an L1 set, and slope_lanes' four-lane groups over all C channels evicted each
-// other's lines before the next group reused them. The terms of adjacent lanes are
-// independent, so no FMA chain limits the loop either.
-template <class T, class S>
-inline void slope_range(const Plan<T>& plan, const S* Fr, const S* gr, T* gd, bool first,
-                        int64_t xb, int64_t xe) {
-  for (int64_t x = xb; x < xe; ++x) {
-    T acc = first ? T(0) : gd[x];
-    acc += sv::to_compute(gr[x]) * (plan.ga[x] * sv::to_compute(Fr[plan.i0[x]]) +
-                                    plan.gb[x] * sv::to_compute(Fr[plan.i1[x]]));
-    gd[x] = acc;
-  }
-}
-
-template <class V, class S>
-void slope_rest(const Rows<typename V::T>& r, const Plan<typename V::T>& plan,
-                const TapBlock<V>* taps, const S* F, const S* g, typename V::T* gd) {
-  constexpr int L = V::N;
-  const int64_t nblk = r.W / L;
-  for (int64_t c = 0; c < r.C; ++c) {
-    const int64_t row = r.start + c * r.HW;
-    for (int64_t k = 0; k < nblk; ++k) {
-      if (taps[k].win.n >= 0) continue;
-      int64_t ke = k + 1;
-      while (ke < nblk && taps[ke].win.n < 0) ++ke;
-      slope_range(plan, F + row, g + row, gd, c == 0, k * L, ke * L);
-      k = ke - 1;
-    }
-    slope_range(plan, F + row, g + row, gd, c == 0, nblk * L, r.W);
   }
 }
 
@@ -844,7 +877,6 @@ void backward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin
           backward_row_simd<V, false>(rg, sc, p, gd);
         }
       }
-      if (gd) slope_rest<V>(r, sc.plan, static_cast<const TapBlock<V>*>(sc.taps), p.features, p.grad_out, gd);
     } else {
       plan_row(s, disp, sc.plan, static_cast<S*>(nullptr));
       if (need_f) plan_csr(sc.plan, W, sc.csr);
