@@ -13,6 +13,7 @@
 #define ES_ISA ES_ISA_AVX2
 #include "simd/simd.h"
 #include "correlation1d/kernel_impl.h"
+#include "timing_harness.h"
 
 #include <algorithm>
 #include <atomic>
@@ -27,32 +28,6 @@ namespace es = edgestereo;
 using namespace es::correlation1d;
 
 namespace {
-
-int g_threads = 2;
-
-void parallel(int64_t n, int64_t chunk, const std::function<void(int64_t, int64_t)>& body) {
-  std::atomic<int64_t> next{0};
-  chunk = std::max<int64_t>(chunk, 1);
-  auto work = [&] {
-    for (;;) {
-      const int64_t b = next.fetch_add(chunk);
-      if (b >= n) break;
-      body(b, std::min(n, b + chunk));
-    }
-  };
-  std::vector<std::thread> ts;
-  for (int t = 1; t < g_threads; ++t) ts.emplace_back(work);
-  work();
-  for (auto& t : ts) t.join();
-}
-
-template <class E>
-E* buffer(int64_t n) {  // 2 MB aligned, faulted in
-  void* p = nullptr;
-  if (posix_memalign(&p, size_t(2) << 20, size_t(std::max<int64_t>(n, 1)) * sizeof(E)) != 0) std::abort();
-  std::memset(p, 0, size_t(n) * sizeof(E));
-  return static_cast<E*>(p);
-}
 
 // Roughly N(0, 1) values (a centred sum of 4 uniforms: the timing does not depend on
 // the distribution, and std::normal_distribution takes seconds at these sizes).
@@ -94,15 +69,19 @@ void add(std::vector<Case>& cases, const std::string& part, const char* name, co
   auto fwd = [=, &k] {
     Pointers<E> p{l, r, out, nullptr, nullptr, nullptr};
     const int64_t n = k.forward_items(s, sizeof(E));
-    parallel(n, chunk(n), [&](int64_t b, int64_t e) {
-      if constexpr (std::is_same<E, float>::value) k.forward_f32(s, p, b, e); else k.forward_bf16(s, p, b, e);
+    parallel(n, chunk(n), [&] {
+      return [&](int64_t b, int64_t e) {
+        if constexpr (std::is_same<E, float>::value) k.forward_f32(s, p, b, e); else k.forward_bf16(s, p, b, e);
+      };
     });
   };
   auto bwd = [=, &k] {
     Pointers<E> p{l, r, nullptr, g, gl, gr};
     const int64_t n = k.backward_items(s, sizeof(E));
-    parallel(n, chunk(n), [&](int64_t b, int64_t e) {
-      if constexpr (std::is_same<E, float>::value) k.backward_f32(s, p, b, e); else k.backward_bf16(s, p, b, e);
+    parallel(n, chunk(n), [&] {
+      return [&](int64_t b, int64_t e) {
+        if constexpr (std::is_same<E, float>::value) k.backward_f32(s, p, b, e); else k.backward_bf16(s, p, b, e);
+      };
     });
   };
   cases.push_back({base + " fwd", fwd});

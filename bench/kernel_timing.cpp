@@ -28,37 +28,11 @@
 #include "disparity_warp/kernel.h"
 #include "isa.h"
 #include "smoothness/kernel.h"
+#include "timing_harness.h"
 
 namespace es = edgestereo;
 
 namespace {
-
-int g_threads = 2;
-
-// body(begin, end) over items [0, n) in chunks, on g_threads threads; make() once per thread.
-void parallel(int64_t n, int64_t chunk, const std::function<std::function<void(int64_t, int64_t)>()>& make) {
-  std::atomic<int64_t> next{0};
-  chunk = std::max<int64_t>(chunk, 1);
-  auto work = [&] {
-    auto body = make();
-    for (;;) {
-      const int64_t b = next.fetch_add(chunk);
-      if (b >= n) break;
-      body(b, std::min(n, b + chunk));
-    }
-  };
-  std::vector<std::thread> ts;
-  for (int t = 1; t < g_threads; ++t) ts.emplace_back(work);
-  work();
-  for (auto& t : ts) t.join();
-}
-
-float* buffer(int64_t n) {  // 2 MB aligned, faulted in
-  void* p = nullptr;
-  if (posix_memalign(&p, size_t(2) << 20, size_t(std::max<int64_t>(n, 1)) * 4) != 0) std::abort();
-  std::memset(p, 0, size_t(n) * 4);
-  return static_cast<float*>(p);
-}
 
 float* randn(int64_t n, unsigned seed) {
   float* p = buffer(n);

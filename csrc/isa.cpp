@@ -52,12 +52,10 @@ bool cpu_runs(Isa isa) {
 
 // Whether this build has the path's kernels (a build may leave one out: EDGESTEREO_ISAS).
 bool compiled(Isa isa) {
-  switch (isa) {
-    case Isa::portable: return true;
-    case Isa::avx2: return ES_HAS_AVX2;
-    case Isa::avx512: return ES_HAS_AVX512;
-    case Isa::neon: return ES_HAS_NEON;
-  }
+#define ES_IS_COMPILED(name) \
+  if (isa == Isa::name) return true;
+  ES_COMPILED_ISAS(ES_IS_COMPILED)
+#undef ES_IS_COMPILED
   return false;
 }
 

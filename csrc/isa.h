@@ -34,24 +34,18 @@
 #define ES_ARCH_ARM 0
 #endif
 #if ES_ARCH_X86 && !defined(ES_WITHOUT_AVX2)
-#define ES_HAS_AVX2 1
 #define ES_X_AVX2(X) X(avx2)
 #else
-#define ES_HAS_AVX2 0
 #define ES_X_AVX2(X)
 #endif
 #if ES_ARCH_X86 && !defined(ES_WITHOUT_AVX512)
-#define ES_HAS_AVX512 1
 #define ES_X_AVX512(X) X(avx512)
 #else
-#define ES_HAS_AVX512 0
 #define ES_X_AVX512(X)
 #endif
 #if ES_ARCH_ARM && !defined(ES_WITHOUT_NEON)
-#define ES_HAS_NEON 1
 #define ES_X_NEON(X) X(neon)
 #else
-#define ES_HAS_NEON 0
 #define ES_X_NEON(X)
 #endif
 #define ES_COMPILED_ISAS(X) X(portable) ES_X_AVX2(X) ES_X_AVX512(X) ES_X_NEON(X)
