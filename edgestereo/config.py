@@ -13,7 +13,7 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
 - ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
   (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``, ``embed_edge``, ``stem``,
-  ``input_norm``, ``head_relu``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
+  ``input_norm``, ``head_relu``, ``corr_norm``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
   ``pretrained_stem`` (an ImageNet ResNet-50 file);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
@@ -21,7 +21,8 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
   ``scale_range``, ``color_shift`` in 0-255 units, ``contrast_range``); ``workers``;
   ``constant_pairs`` (training pairs averaged for the constant-prediction baseline);
 - ``loss``: the weights of :class:`edgestereo.losses.DisparityLoss` and
-  :class:`edgestereo.losses.EdgeLoss`;
+  :class:`edgestereo.losses.EdgeLoss`, and ``volume_weight``/``volume_temperature`` of
+  :class:`edgestereo.losses.VolumeLoss` [ours; weight 0, off, in the paper's recipe];
 - ``stage1``, ``stage2``, ``stage3``: ``iterations``, ``batch_size`` (the global batch, over
   all processes), ``optimizer`` (``sgd``, the paper's, or ``adamw``), ``lr``, ``momentum`` (Adam's
   beta1), ``weight_decay``, ``schedule`` (``poly`` with ``power``, or ``step`` with ``step_size``
@@ -75,7 +76,7 @@ def _stage(iterations, batch_size, lr, weight_decay, **extra):
 DEFAULTS: dict = {
     "seed": 0,
     "model": {"preset": "full", "pyramid": None, "max_disp": None, "use_edge": None, "width": None,
-              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "head_relu": None,
+              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "head_relu": None, "corr_norm": None,
               "pretrained_stem": None},
     "data": {
         "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
@@ -102,6 +103,8 @@ DEFAULTS: dict = {
         "edge_lambda": 1.1,
         "edge_side_weight": 1.0,
         "edge_fuse_weight": 1.0,
+        "volume_weight": 0.0,
+        "volume_temperature": 10.0,
     },
     "stage1": _stage(40000, 16, 0.01, 0.0002, schedule="step", crop=[513, 513], random_scale=False,
                      photometric=False, pad=True),
@@ -116,7 +119,8 @@ DEFAULTS: dict = {
 OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
-MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm", "head_relu")
+MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm", "head_relu",
+              "corr_norm")
 
 
 def config_names() -> list[str]:

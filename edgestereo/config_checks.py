@@ -137,7 +137,7 @@ def checks() -> dict:
     dataset sections (whose keys the dataset classes check)."""
     from .config import MODEL_PRESETS
     from .losses import SMOOTHNESS
-    from .model.edgestereo import INPUT_NORMS, PYRAMIDS, STEMS
+    from .model.edgestereo import CORR_NORMS, INPUT_NORMS, PYRAMIDS, STEMS
 
     table = {
         "seed": integer(0),
@@ -145,7 +145,8 @@ def checks() -> dict:
         "model.max_disp": nullable(integer(0)), "model.use_edge": nullable(boolean),
         "model.width": nullable(number(0, strict=True)), "model.blocks": nullable(ints(4, 1)),
         "model.embed_edge": nullable(boolean), "model.stem": nullable(choice(*STEMS)),
-        "model.input_norm": nullable(choice(*INPUT_NORMS)), "model.head_relu": nullable(boolean), "model.pretrained_stem": nullable(path_string),
+        "model.input_norm": nullable(choice(*INPUT_NORMS)), "model.head_relu": nullable(boolean),
+        "model.corr_norm": nullable(choice(*CORR_NORMS)), "model.pretrained_stem": nullable(path_string),
         "data.crop": nullable(ints(2, 1)), "data.scale_range": nullable(interval()),
         "data.color_shift": number(0), "data.contrast_range": nullable(interval()),
         "data.workers": integer(0), "data.constant_pairs": integer(1),
@@ -153,6 +154,7 @@ def checks() -> dict:
         "loss.smoothness": choice(*SMOOTHNESS), "loss.charbonnier_alpha": number(0, strict=True),
         "loss.charbonnier_eps": number(0, strict=True), "loss.second_order_beta": number(0), "loss.edge_eta": number(0, hi=1), "loss.edge_lambda": number(0),
         "loss.edge_side_weight": number(0), "loss.edge_fuse_weight": number(0),
+        "loss.volume_weight": number(0), "loss.volume_temperature": number(0, strict=True),
         "stage3.edge_loss_weight": number(0),
         "train.micro_batches": integer(1), "train.log_every": integer(1), "train.checkpoint_every": integer(1),
         "train.threads": nullable(integer(1)), "train.zero_init_residual": boolean,

@@ -22,6 +22,11 @@ terms are named after the model's output names (``l1_s4``, ..., ``l1_cascade``).
 
 Edge loss (RCF): :func:`class_balanced_bce` on the fused edge logits and each side output.
 
+Cost-volume loss [ours, not the paper's; off unless ``loss.volume_weight > 0``]:
+:class:`VolumeLoss`, a cross-entropy of ``softmax(t * corr_1d)`` over the displacements against
+the ground truth at 1/2. It trains the features to match directly, which the regression
+losses, several layers further on, did not do in short CPU runs (docs/training_small.md).
+
 Pixel grid: pixel ``i`` at scale 1/s sits on full-resolution pixel ``s i`` (the model's grid,
 see :mod:`edgestereo.model.layers`), and every resize here follows it.
 """
@@ -36,6 +41,7 @@ from .model.layers import upsample
 __all__ = [
     "DisparityLoss",
     "EdgeLoss",
+    "VolumeLoss",
     "class_balanced_bce",
     "charbonnier_smoothness",
     "second_order_smoothness",
@@ -303,6 +309,52 @@ class DisparityLoss(nn.Module):
             total = total + term
         terms["disparity_loss"] = total.detach()
         return total, terms
+
+
+class VolumeLoss(nn.Module):
+    """Cross-entropy of a cost volume against the ground truth at 1/2 [ours].
+
+    ``loss(volume, gt, valid=None) -> Tensor[]``: ``volume`` ``Tensor[B, D, h, w]`` the model's
+    ``cost_volume`` (channel k scores displacement k at 1/2; ``EdgeStereo(..., return_volume=True)``),
+    ``gt`` ``Tensor[B, 1, H, W]`` full-resolution disparities with ``ceil(H/2) = h``, ``ceil(W/2) = w``
+    and ``valid`` their mask (default: finite pixels). The target is the ground truth at 1/2
+    (:func:`downsample_disparity`) as a distribution on the two nearest displacements, linear in
+    between (so its expectation is the ground truth); the prediction ``log_softmax(t * volume)``
+    over the D channels, ``t = temperature`` (cosine volumes lie in [-1, 1]: t = 10 lets one
+    displacement take most of the mass). The mean over pixels whose ground truth lies in
+    ``[0, D - 1]``; none gives 0 (still connected to the graph).
+    """
+
+    def __init__(self, temperature: float = 10.0):
+        super().__init__()
+        if not temperature > 0:
+            raise ValueError(f"temperature: expected a number > 0, got {temperature}")
+        self.temperature = float(temperature)
+
+    def extra_repr(self) -> str:
+        return f"temperature={self.temperature}"
+
+    def forward(self, volume: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor | None = None):
+        _check_map("volume", volume, channels=None)
+        _check_map("gt", gt)
+        valid = torch.isfinite(gt) if valid is None else valid
+        if valid.shape != gt.shape:
+            raise ValueError(f"valid: expected the shape of gt {tuple(gt.shape)}, got {tuple(valid.shape)}")
+        b, d, h, w = volume.shape
+        expected = (gt.shape[0], -(-gt.shape[-2] // 2), -(-gt.shape[-1] // 2))
+        if (b, h, w) != expected:
+            raise ValueError(f"volume: expected shape [{expected[0]}, D, {expected[1]}, {expected[2]}] "
+                             f"(1/2 of gt {tuple(gt.shape)}), got {tuple(volume.shape)}")
+        g, v = downsample_disparity(gt.to(volume.dtype), valid, 2)
+        v = v & (g >= 0) & (g <= d - 1)
+        g = torch.where(v, g, torch.zeros_like(g))  # never an index from a pixel without ground truth
+        lo = g.floor()
+        frac = g - lo
+        lo_i = lo.long().clamp(0, d - 1)
+        hi_i = (lo_i + 1).clamp_max(d - 1)
+        logp = F.log_softmax(self.temperature * volume, dim=1)
+        ce = -((1 - frac) * logp.gather(1, lo_i) + frac * logp.gather(1, hi_i))
+        return torch.where(v, ce, torch.zeros_like(ce)).sum() / v.sum().clamp_min(1).to(ce.dtype)
 
 
 def class_balanced_bce(

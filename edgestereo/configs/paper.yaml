@@ -33,6 +33,8 @@ model:
                                   # PyTorch ImageNet weights expect; the paper does not say]
   head_relu: null                 # null = the preset's: true (disp_conv6 with its ReLU, Table 1 [paper]);
                                   # false in small [ours: the ReLU capped its 8-channel coarse head]
+  corr_norm: null                 # null = the preset's: none (dot products [paper]); cosine in small
+                                  # [ours: a volume of cosines, see edgestereo/model/matching.py]
   pretrained_stem: null           # [paper: "the ResNet-50 model pre-trained on ImageNet"] a file you give:
                                   # a deep-stem ResNet-50 (e.g. hszhao/semseg's resnet50_v2.pth) for
                                   # conv1_1..conv4_6; torchvision's needs stem: resnet (not Table 1's).
@@ -81,6 +83,8 @@ loss:
   edge_lambda: 1.1                # [ours, RCF's value] negative-class weight factor
   edge_side_weight: 1.0           # [ours] RCF weighs the side outputs and the fused output equally
   edge_fuse_weight: 1.0
+  volume_weight: 0.0              # [ours] weight of a cross-entropy of the cost volume against the ground
+  volume_temperature: 10.0        #   truth in stages 2-3 (losses.VolumeLoss); 0 = off, the paper's objective
 
 # SGD with momentum [paper] in every stage; batch_size is the global batch (over all processes).
 # max_seconds: wall-clock cap (null = none). freeze_stem: the shared stem conv1_1..conv1_3 is

@@ -13,7 +13,14 @@
 seed: 0
 
 model:
-  preset: small                   # width 1/4, blocks (1, 1, 2, 1), RP_4, displacements 0..48 at 1/2 = 96 px
+  preset: small                   # width 1/4, blocks (1, 1, 2, 1), RP_4, displacements 0..48 at 1/2 = 96 px,
+                                  # head_relu false, corr_norm cosine [ours: a volume of cosines]
+
+loss:
+  volume_weight: 1.0              # [ours] cross-entropy of the cost volume against the ground truth in stages
+                                  # 2-3 (losses.VolumeLoss): keeps the features matchable; 1,000 iterations of
+                                  # stage 2 with it and the cosine volume: validation EPE 10.94 px against
+                                  # 13.33 without either (docs/training_small.md)
 
 data:
   stereo:                         # stages 2 and 3: seeded scenes generated on the fly (edgestereo.data.LayeredStereo)

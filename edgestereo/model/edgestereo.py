@@ -66,7 +66,9 @@ TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 
 # displacements 0..48 at 1/2 resolution, i.e. disparities up to 96 px at full resolution.
 # 1,555,088 parameters; one training step at 256 x 512 in the benchmark report. ``head_relu=False``:
 # its 8-channel coarse head without the ReLU that capped it (see :mod:`.encoder_decoder`).
-SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1), head_relu=False)
+# ``corr_norm="cosine"``: its cost volume of cosines (see :mod:`.matching`).
+SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1), head_relu=False,
+             corr_norm="cosine")
 PRESETS = {"tiny": TINY, "small": SMALL}
 
 
@@ -74,7 +76,7 @@ def preset_config(name: str, **overrides) -> dict:
     """The keyword arguments of preset ``name`` (:data:`PRESETS`: "tiny", "small"), with ``overrides``."""
     if name not in PRESETS:
         raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
-    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm", "head_relu"}
+    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm", "head_relu", "corr_norm"}
     if unknown:
         raise TypeError(f"{name}_config: unknown argument(s) {sorted(unknown)}")
     return {**PRESETS[name], **overrides}
@@ -92,6 +94,7 @@ def small_config(**overrides) -> dict:
 
 STEMS = ("deep", "resnet")
 INPUT_NORMS = ("none", "imagenet")
+CORR_NORMS = ("none", "cosine")
 # torchvision's ImageNet statistics (RGB in [0, 1]); the PSPNet deep-stem ports use the same.
 IMAGENET_MEAN, IMAGENET_STD = (0.485, 0.456, 0.406), (0.229, 0.224, 0.225)
 
@@ -129,7 +132,10 @@ class Stem(nn.Module):
         return x
 
 
-def _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu=True):
+def _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu=True,
+                  corr_norm="none"):
+    if corr_norm not in CORR_NORMS:
+        raise ValueError(f"corr_norm: expected one of {CORR_NORMS}, got {corr_norm!r}")
     if not isinstance(head_relu, bool):
         raise TypeError(f"head_relu: expected a bool, got {type(head_relu).__name__}")
     if pyramid not in PYRAMIDS:
@@ -211,7 +217,9 @@ class EdgeStereo(nn.Module):
     are; "imagenet": ``(x - mean) / std`` with ImageNet's statistics, what ImageNet weights
     expect), ``head_relu`` (the ReLU of the coarse head's ``disp_conv6``, Table 1's; ``False`` in
     the ``small`` preset, see :mod:`.encoder_decoder`; checkpoints written before the argument
-    existed had it) and correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
+    existed had it), ``corr_norm`` (the 1/2-resolution cost volume of dot products, "none", the
+    paper's, or of cosines, "cosine", the ``small`` preset's, see :mod:`.matching`) and
+    correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
 
     ``forward(left, right)``: ``Tensor[B, 3, H, W]`` x 2 (any H, W) -> dict:
 
@@ -225,18 +233,22 @@ class EdgeStereo(nn.Module):
       logits, ``edge_side_logits`` the four side outputs' logits (same shape), for RCF deep
       supervision; all ``None`` when ``use_edge=False``.
 
-    The same dict is returned in train and eval mode.
+    The same dict is returned in train and eval mode. ``forward(left, right, return_volume=True)``
+    adds ``cost_volume``, ``corr_1d`` ``Tensor[B, max_disp + 1, ceil(H/2), ceil(W/2)]`` (channel
+    k: displacement k at 1/2), for :class:`edgestereo.losses.VolumeLoss`.
     """
 
     def __init__(self, pyramid: str = "RP_4", max_disp: int = 96, use_edge: bool = True,
                  width: float = 1.0, blocks=(3, 4, 6, 3), embed_edge: bool | None = None,
-                 stem: str = "deep", input_norm: str = "none", head_relu: bool = True, ops: str = "native"):
+                 stem: str = "deep", input_norm: str = "none", head_relu: bool = True, corr_norm: str = "none",
+                 ops: str = "native"):
         super().__init__()
         embed_edge = use_edge if embed_edge is None else embed_edge
-        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu)
+        blocks = _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu,
+                               corr_norm)
         self.config = dict(pyramid=pyramid, max_disp=max_disp, use_edge=use_edge, width=width,
                            blocks=blocks, embed_edge=embed_edge, stem=stem, input_norm=input_norm,
-                           head_relu=head_relu)
+                           head_relu=head_relu, corr_norm=corr_norm)
         self._ops = registry.check_backend(ops)
         coarsest = PYRAMIDS[pyramid]
         self.scales = [coarsest >> i for i in range(coarsest.bit_length())]  # e.g. [4, 2, 1]
@@ -250,7 +262,7 @@ class EdgeStereo(nn.Module):
         self.stem = Stem(width, stem)
         c = self.stem.out_channels
         self.edge = EdgeBranch(width, blocks[:3], c, self.stem.tap) if use_edge else None
-        self.matching = MatchingModule(ops, max_disp, embed_edge, width, in_channels=c)
+        self.matching = MatchingModule(ops, max_disp, embed_edge, width, in_channels=c, norm=corr_norm)
         self.encoder = Encoder(self.matching.out_channels, width, blocks)
         self.decoder = Decoder(coarsest, width, head_relu)
         for s in self.residual_scales:
@@ -347,12 +359,16 @@ class EdgeStereo(nn.Module):
         out, _ = self._edge_outputs(self.stem(self._prepare(left)), h, w)
         return out
 
-    def forward(self, left: torch.Tensor, right: torch.Tensor) -> dict:
+    def forward(self, left: torch.Tensor, right: torch.Tensor, return_volume: bool = False) -> dict:
         _check_images(left, right)
         h, w = left.shape[-2:]
         feats = self.stem(torch.cat([self._prepare(left), self._prepare(right)]))  # [2B, C, Hp/2, Wp/2]
         out, conv_edge = self._edge_outputs(feats[: left.shape[0]], h, w)
-        disp = self.decoder(self.encoder(self.matching(feats, conv_edge)))
+        hybrid = self.matching(feats, conv_edge, return_volume=return_volume)
+        if return_volume:
+            hybrid, volume = hybrid
+            out["cost_volume"] = _crop(volume, h, w, 2)
+        disp = self.decoder(self.encoder(hybrid))
         disparities = [disp]
         for s in self.residual_scales:
             disp = getattr(self, f"rp{s}")(feats, disp)
@@ -367,7 +383,8 @@ class EdgeStereo(nn.Module):
     def extra_repr(self):
         c = self.config
         extra = "".join(f", {k}={c[k]!r}" for k, default in (("embed_edge", c["use_edge"]), ("stem", "deep"),
-                                                              ("input_norm", "none"), ("head_relu", True))
+                                                              ("input_norm", "none"), ("head_relu", True),
+                                                              ("corr_norm", "none"))
                         if c[k] != default)
         return (f"pyramid={c['pyramid']!r}, max_disp={c['max_disp']}, use_edge={c['use_edge']}, "
                 f"width={c['width']}, blocks={c['blocks']}{extra}, ops={self.ops!r}")

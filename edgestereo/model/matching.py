@@ -14,11 +14,21 @@ of each displacement and passes gradient to all nine pixels, where a max pool wo
 keep one noisy extreme per window (and feed gradient to one pixel in nine). Border
 windows average only the pixels inside the image (``count_include_pad=False``), so
 the borders of the cost volume are not darkened.
+
+``norm="cosine"`` [ours] correlates the features divided by their norm over channels, so
+``corr_1d`` holds cosine similarities in [-1, 1] (the paper's is the plain dot product, "none").
+A dot product rewards large features at every displacement alike; in short CPU training the
+network learned features whose raw volume no longer picked the match (docs/training_small.md,
+"What the network learned to match"). ``forward(..., return_volume=True)`` also returns
+``corr_1d``, for a loss on the volume itself (:class:`edgestereo.losses.VolumeLoss`).
 """
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn as nn
+import torch.nn.functional as F
 
 from edgestereo_ops import Correlation1d
 
@@ -32,8 +42,9 @@ class MatchingModule(nn.Module):
     the stem's channels (default ``128 w``, Table 1's)."""
 
     def __init__(self, ops: str, max_disp: int = 96, use_edge: bool = True,
-                 width: float = 1.0, in_channels: int | None = None):
+                 width: float = 1.0, in_channels: int | None = None, norm: str = "none"):
         super().__init__()
+        self.norm = norm
         s = lambda c: scaled(c, width)  # noqa: E731
         self.conv_trans = ConvBlock(s(128) if in_channels is None else in_channels, s(128))
         self.corr_1d = Correlation1d(max_disp, ops=ops)
@@ -44,10 +55,19 @@ class MatchingModule(nn.Module):
         self.hybrid_feature = Concat()
         self.out_channels = s(128) + self.corr_1d.num_displacements + (s(64) if use_edge else 0)
 
-    def forward(self, conv1_3, conv_edge=None):
-        trans_a, trans_b = self.conv_trans(conv1_3).chunk(2)
-        corr = self.corr_1d(trans_a, trans_b)
-        pooled = self.pool_corr(torch.cat([trans_a, corr], dim=1))
-        if not self.use_edge:
-            return self.hybrid_feature(pooled)
-        return self.hybrid_feature(pooled, self.conv_edge_trans(conv_edge))
+    def _volume(self, trans):
+        if self.norm == "cosine":
+            # corr_1d averages over channels: unit vectors times sqrt(C) give the cosine.
+            trans = F.normalize(trans, dim=1, eps=1e-6) * math.sqrt(trans.shape[1])
+        a, b = trans.chunk(2)
+        return self.corr_1d(a, b)
+
+    def forward(self, conv1_3, conv_edge=None, return_volume: bool = False):
+        trans = self.conv_trans(conv1_3)
+        corr = self._volume(trans)
+        pooled = self.pool_corr(torch.cat([trans[: corr.shape[0]], corr], dim=1))
+        if self.use_edge:
+            hybrid = self.hybrid_feature(pooled, self.conv_edge_trans(conv_edge))
+        else:
+            hybrid = self.hybrid_feature(pooled)
+        return (hybrid, corr) if return_volume else hybrid

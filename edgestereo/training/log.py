@@ -13,7 +13,7 @@ import numpy as np
 
 def columns(names) -> list[str]:
     """The CSV columns for a model whose outputs are ``names`` (``model.output_names``)."""
-    return (["kind", "stage", "iteration", "step", "lr", "loss", "edge_loss", "edge_fuse", "disparity_loss"]
+    return (["kind", "stage", "iteration", "step", "lr", "loss", "edge_loss", "edge_fuse", "disparity_loss", "volume_ce"]
             + [f"l1_{n}" for n in names] + [f"smooth_{n}" for n in names]
             + ["grad_norm", "pairs_per_s", "wall_s", "val_epe", "val_d3", "const_epe", "edge_ods"])
 

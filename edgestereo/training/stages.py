@@ -9,7 +9,7 @@ import torch.nn as nn
 
 from .. import distributed as D
 from ..config import ConfigError
-from ..losses import DisparityLoss, EdgeLoss
+from ..losses import DisparityLoss, EdgeLoss, VolumeLoss
 from ..model import EdgeStereo
 from ..schedule import make_schedule
 
@@ -129,6 +129,9 @@ class Stepper:
                                            charbonnier_alpha=L["charbonnier_alpha"],
                                            charbonnier_eps=L["charbonnier_eps"],
                                            second_order_beta=L["second_order_beta"])
+        # [ours] the cost-volume cross-entropy (losses.VolumeLoss), in the stages that train matching.
+        self.volume_weight = L["volume_weight"] if stage > 1 else 0.0
+        self.volume_loss = VolumeLoss(L["volume_temperature"]) if self.volume_weight > 0 else None
         self.edge_weight = cfg["stage3"]["edge_loss_weight"] if stage == 3 and edge_loss_on else 0.0
         self.params, self.clip = params, s["clip_grad_norm"]
 
@@ -138,9 +141,13 @@ class Stepper:
             loss, t = self.edge_loss(out, mb["edge"])
             terms = {"edge_loss": t["edge_loss"], "edge_fuse": t["edge_fuse"]}
         else:
-            out = self.net(mb["left"], mb["right"])
+            out = self.net(mb["left"], mb["right"], return_volume=self.volume_loss is not None)
             loss, terms = self.disp_loss(out, mb["disparity"], mb["valid"], image=mb["left"],
                                          names=self.model.output_names)
+            if self.volume_loss is not None:
+                vl = self.volume_loss(out["cost_volume"], mb["disparity"], mb["valid"])
+                loss = loss + self.volume_weight * vl
+                terms["volume_ce"] = vl.detach()
             if self.edge_weight > 0:
                 el, t = self.edge_loss(out, mb["edge"])
                 loss = loss + self.edge_weight * el
