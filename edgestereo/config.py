@@ -13,7 +13,7 @@ Sections (see ``configs/paper.yaml`` for every key with a comment):
 - ``seed``: seeds the model initialisation, the data order and the augmentation;
 - ``model``: ``preset`` ("full", "tiny" or "small") and overrides of its keyword arguments
   (``pyramid``, ``max_disp``, ``use_edge``, ``width``, ``blocks``, ``embed_edge``, ``stem``,
-  ``input_norm``, ``head_relu``, ``corr_norm``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
+  ``input_norm``, ``head_relu``, ``corr_norm``, ``coarse_prior``; ``null`` = the preset's, or the ``--init-from`` checkpoint's) and
   ``pretrained_stem`` (an ImageNet ResNet-50 file);
 - ``data``: ``stereo`` (stages 2 and 3), ``edge`` (stage 1) and ``val`` datasets, each
   ``{name: ..., <keyword arguments of the dataset class>}``, replaced as a whole by a file
@@ -76,7 +76,7 @@ def _stage(iterations, batch_size, lr, weight_decay, **extra):
 DEFAULTS: dict = {
     "seed": 0,
     "model": {"preset": "full", "pyramid": None, "max_disp": None, "use_edge": None, "width": None,
-              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "head_relu": None, "corr_norm": None,
+              "blocks": None, "embed_edge": None, "stem": None, "input_norm": None, "head_relu": None, "corr_norm": None, "coarse_prior": None,
               "pretrained_stem": None},
     "data": {
         "stereo": {"name": "flyingthings3d", "root": None, "split": "train", "pass_name": "clean"},
@@ -120,7 +120,7 @@ OPEN_SECTIONS = ("data.stereo", "data.edge", "data.val")
 MODEL_PRESETS = ("full", "tiny", "small")
 OPTIMIZERS = ("sgd", "adamw")
 MODEL_KEYS = ("pyramid", "max_disp", "use_edge", "width", "blocks", "embed_edge", "stem", "input_norm", "head_relu",
-              "corr_norm")
+              "corr_norm", "coarse_prior")
 
 
 def config_names() -> list[str]:

@@ -74,7 +74,8 @@ def test_paper_yaml_is_the_defaults():
     assert cfg["loss"]["weights_r"] == [0.6, 0.8, 1.0] and cfg["loss"]["weights_sm"] == [0.06, 0.08, 0.1]
     assert cfg["loss"]["volume_weight"] == 0.0  # the cost-volume loss is ours: off in the paper's recipe
     assert model_config(cfg) == dict(pyramid="RP_4", max_disp=96, use_edge=True, width=1.0, blocks=[3, 4, 6, 3],
-                                     embed_edge=True, stem="deep", input_norm="none", head_relu=True, corr_norm="none")
+                                     embed_edge=True, stem="deep", input_norm="none", head_relu=True, corr_norm="none",
+                                     coarse_prior=False)
 
 
 def test_paper_yaml_is_the_papers_recipe():

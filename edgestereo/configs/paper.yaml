@@ -35,6 +35,8 @@ model:
                                   # false in small [ours: the ReLU capped its 8-channel coarse head]
   corr_norm: null                 # null = the preset's: none (dot products [paper]); cosine in small
                                   # [ours: a volume of cosines, see edgestereo/model/matching.py]
+  coarse_prior: null              # null = the preset's: false (the coarse head regresses the disparity
+                                  # [paper]); true in small [ours: a residual over the volume's soft argmax]
   pretrained_stem: null           # [paper: "the ResNet-50 model pre-trained on ImageNet"] a file you give:
                                   # a deep-stem ResNet-50 (e.g. hszhao/semseg's resnet50_v2.pth) for
                                   # conv1_1..conv4_6; torchvision's needs stem: resnet (not Table 1's).

@@ -14,7 +14,8 @@ seed: 0
 
 model:
   preset: small                   # width 1/4, blocks (1, 1, 2, 1), RP_4, displacements 0..48 at 1/2 = 96 px,
-                                  # head_relu false, corr_norm cosine [ours: a volume of cosines]
+                                  # head_relu false, corr_norm cosine [ours: a volume of cosines],
+                                  # coarse_prior true [ours: the coarse head a residual over its soft argmax]
 
 loss:
   volume_weight: 1.0              # [ours] cross-entropy of the cost volume against the ground truth in stages

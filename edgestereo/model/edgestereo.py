@@ -46,7 +46,7 @@ from edgestereo_ops._module import OpModule
 from .edge_branch import EdgeBranch
 from .encoder_decoder import Decoder, Encoder
 from .layers import ConvBlock, scaled
-from .matching import MatchingModule
+from .matching import MatchingModule, volume_prior
 from .cascade import CascadeRefinement
 from .pyramid import ResidualStep
 
@@ -66,9 +66,10 @@ TINY = dict(pyramid="RP_4", max_disp=96, use_edge=True, width=0.125, blocks=(1, 
 # displacements 0..48 at 1/2 resolution, i.e. disparities up to 96 px at full resolution.
 # 1,555,088 parameters; one training step at 256 x 512 in the benchmark report. ``head_relu=False``:
 # its 8-channel coarse head without the ReLU that capped it (see :mod:`.encoder_decoder`).
-# ``corr_norm="cosine"``: its cost volume of cosines (see :mod:`.matching`).
+# ``corr_norm="cosine"``: its cost volume of cosines; ``coarse_prior``: its coarse head a residual
+# over the volume's soft argmax (see :mod:`.matching`).
 SMALL = dict(pyramid="RP_4", max_disp=48, use_edge=True, width=0.25, blocks=(1, 1, 2, 1), head_relu=False,
-             corr_norm="cosine")
+             corr_norm="cosine", coarse_prior=True)
 PRESETS = {"tiny": TINY, "small": SMALL}
 
 
@@ -76,7 +77,7 @@ def preset_config(name: str, **overrides) -> dict:
     """The keyword arguments of preset ``name`` (:data:`PRESETS`: "tiny", "small"), with ``overrides``."""
     if name not in PRESETS:
         raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
-    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm", "head_relu", "corr_norm"}
+    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm", "head_relu", "corr_norm", "coarse_prior"}
     if unknown:
         raise TypeError(f"{name}_config: unknown argument(s) {sorted(unknown)}")
     return {**PRESETS[name], **overrides}
@@ -133,9 +134,16 @@ class Stem(nn.Module):
 
 
 def _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu=True,
-                  corr_norm="none"):
+                  corr_norm="none", coarse_prior=False):
     if corr_norm not in CORR_NORMS:
         raise ValueError(f"corr_norm: expected one of {CORR_NORMS}, got {corr_norm!r}")
+    if not isinstance(coarse_prior, bool):
+        raise TypeError(f"coarse_prior: expected a bool, got {type(coarse_prior).__name__}")
+    if coarse_prior and corr_norm != "cosine":
+        raise ValueError("coarse_prior: the soft argmax needs the cosine volume (corr_norm='cosine'), "
+                         f"got corr_norm={corr_norm!r}")
+    if coarse_prior and pyramid not in ("RP_2", "RP_4", "RP_8"):
+        raise ValueError(f"coarse_prior: needs a residual pyramid (RP_2, RP_4, RP_8), got pyramid={pyramid!r}")
     if not isinstance(head_relu, bool):
         raise TypeError(f"head_relu: expected a bool, got {type(head_relu).__name__}")
     if pyramid not in PYRAMIDS:
@@ -218,7 +226,9 @@ class EdgeStereo(nn.Module):
     expect), ``head_relu`` (the ReLU of the coarse head's ``disp_conv6``, Table 1's; ``False`` in
     the ``small`` preset, see :mod:`.encoder_decoder`; checkpoints written before the argument
     existed had it), ``corr_norm`` (the 1/2-resolution cost volume of dot products, "none", the
-    paper's, or of cosines, "cosine", the ``small`` preset's, see :mod:`.matching`) and
+    paper's, or of cosines, "cosine", the ``small`` preset's, see :mod:`.matching`),
+    ``coarse_prior`` (the coarse head adds its output to the soft argmax of the cosine volume,
+    :func:`.matching.volume_prior`; the ``small`` preset's; not the paper's) and
     correlation/warping through ``ops`` ("native" kernels or "reference" pure torch).
 
     ``forward(left, right)``: ``Tensor[B, 3, H, W]`` x 2 (any H, W) -> dict:
@@ -241,14 +251,14 @@ class EdgeStereo(nn.Module):
     def __init__(self, pyramid: str = "RP_4", max_disp: int = 96, use_edge: bool = True,
                  width: float = 1.0, blocks=(3, 4, 6, 3), embed_edge: bool | None = None,
                  stem: str = "deep", input_norm: str = "none", head_relu: bool = True, corr_norm: str = "none",
-                 ops: str = "native"):
+                 coarse_prior: bool = False, ops: str = "native"):
         super().__init__()
         embed_edge = use_edge if embed_edge is None else embed_edge
         blocks = _check_config(pyramid, max_disp, use_edge, width, blocks, embed_edge, stem, input_norm, head_relu,
-                               corr_norm)
+                               corr_norm, coarse_prior)
         self.config = dict(pyramid=pyramid, max_disp=max_disp, use_edge=use_edge, width=width,
                            blocks=blocks, embed_edge=embed_edge, stem=stem, input_norm=input_norm,
-                           head_relu=head_relu, corr_norm=corr_norm)
+                           head_relu=head_relu, corr_norm=corr_norm, coarse_prior=coarse_prior)
         self._ops = registry.check_backend(ops)
         coarsest = PYRAMIDS[pyramid]
         self.scales = [coarsest >> i for i in range(coarsest.bit_length())]  # e.g. [4, 2, 1]
@@ -364,11 +374,15 @@ class EdgeStereo(nn.Module):
         h, w = left.shape[-2:]
         feats = self.stem(torch.cat([self._prepare(left), self._prepare(right)]))  # [2B, C, Hp/2, Wp/2]
         out, conv_edge = self._edge_outputs(feats[: left.shape[0]], h, w)
-        hybrid = self.matching(feats, conv_edge, return_volume=return_volume)
-        if return_volume:
+        prior = self.config["coarse_prior"]
+        hybrid = self.matching(feats, conv_edge, return_volume=return_volume or prior)
+        if return_volume or prior:
             hybrid, volume = hybrid
+        if return_volume:
             out["cost_volume"] = _crop(volume, h, w, 2)
         disp = self.decoder(self.encoder(hybrid))
+        if prior:
+            disp = disp + volume_prior(volume, self.scales[0])
         disparities = [disp]
         for s in self.residual_scales:
             disp = getattr(self, f"rp{s}")(feats, disp)
@@ -384,7 +398,7 @@ class EdgeStereo(nn.Module):
         c = self.config
         extra = "".join(f", {k}={c[k]!r}" for k, default in (("embed_edge", c["use_edge"]), ("stem", "deep"),
                                                               ("input_norm", "none"), ("head_relu", True),
-                                                              ("corr_norm", "none"))
+                                                              ("corr_norm", "none"), ("coarse_prior", False))
                         if c[k] != default)
         return (f"pyramid={c['pyramid']!r}, max_disp={c['max_disp']}, use_edge={c['use_edge']}, "
                 f"width={c['width']}, blocks={c['blocks']}{extra}, ops={self.ops!r}")

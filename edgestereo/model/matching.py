@@ -21,6 +21,12 @@ A dot product rewards large features at every displacement alike; in short CPU t
 network learned features whose raw volume no longer picked the match (docs/training_small.md,
 "What the network learned to match"). ``forward(..., return_volume=True)`` also returns
 ``corr_1d``, for a loss on the volume itself (:class:`edgestereo.losses.VolumeLoss`).
+
+:func:`volume_prior` [ours] reads a disparity out of a cosine volume (a soft argmax after box
+aggregation); with ``EdgeStereo(coarse_prior=True)`` the coarse head regresses a residual over
+it instead of the whole disparity. Why: in short CPU runs the encoder-decoder did not learn to
+find the volume's maximum (docs/training_small.md); the soft argmax is that readout, trained
+through the volume loss and the disparity losses alike.
 """
 from __future__ import annotations
 
@@ -33,6 +39,23 @@ import torch.nn.functional as F
 from edgestereo_ops import Correlation1d
 
 from .layers import Concat, ConvBlock, scaled
+
+
+PRIOR_TEMPERATURE = 10.0  # softmax(10 cos): cosines lie in [-1, 1]; the VolumeLoss default alike
+
+
+def volume_prior(volume: torch.Tensor, scale: int) -> torch.Tensor:
+    """Soft-argmax disparity of a cosine volume at 1/2, ``Tensor[B, D, H, W]`` (channel k:
+    displacement k), at scale 1/``scale`` (2, 4 or 8), in pixels of that scale:
+    ``Tensor[B, 1, H / (scale / 2), W / (scale / 2)]``. Each halving is ``pool_corr``'s 3x3
+    average (stride 2, the model's grid), so at 1/4 and 1/8 the scores are box-aggregated first;
+    then ``sum_k k softmax(t s)_k`` with ``t`` = :data:`PRIOR_TEMPERATURE`, scaled to 1/``scale``."""
+    x = volume
+    for _ in range(scale.bit_length() - 2):  # 2 -> 0 halvings, 4 -> 1, 8 -> 2
+        x = F.avg_pool2d(x, 3, stride=2, padding=1, count_include_pad=False)
+    k = torch.arange(x.shape[1], dtype=x.dtype, device=x.device).view(1, -1, 1, 1)
+    expected = (torch.softmax(PRIOR_TEMPERATURE * x, dim=1) * k).sum(1, keepdim=True)
+    return expected * (2.0 / scale)
 
 
 class MatchingModule(nn.Module):

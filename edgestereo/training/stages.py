@@ -69,11 +69,12 @@ def constant_init_coarse(model: EdgeStereo, disparity: float) -> None:
     the tiny preset) off for good, after which the head is a constant and nothing upstream (cost
     volume, encoder, decoder) gets a gradient again. Zero weights still receive a gradient (the
     activations are not zero), so the head learns from the first step, starting from the best
-    constant instead of from noise."""
+    constant instead of from noise (or, with ``coarse_prior``, from the soft argmax alone)."""
     s0 = model.scales[0]
     conv = getattr(model.decoder, f"disp_{s0}")[0]
     nn.init.zeros_(conv.weight)
-    nn.init.constant_(conv.bias, float(disparity) / s0)
+    # With ``coarse_prior`` the head is a residual over the volume's soft argmax: it starts at 0.
+    nn.init.constant_(conv.bias, 0.0 if model.config.get("coarse_prior") else float(disparity) / s0)
 
 
 def _train_mode_bn(model: nn.Module) -> list[nn.Module]:
