@@ -149,3 +149,50 @@ def test_training_step_adds_the_volume_loss_only_when_weighted():
         assert ("volume_ce" in terms) == (weight > 0)
         if weight > 0:
             assert terms["loss"] == pytest.approx(terms["disparity_loss"] + terms["volume_ce"], rel=1e-5)
+
+
+def test_volume_prior_reads_the_peak_at_every_scale():
+    from edgestereo.model.matching import volume_prior
+
+    vol = torch.full((2, 13, 8, 12), -1.0, dtype=torch.float64)
+    vol[0, 7] = 1.0  # every pixel of image 0 peaks at displacement 7 (1/2 pixels)
+    vol[1, 2] = 1.0
+    for scale in (2, 4, 8):
+        d = volume_prior(vol, scale)
+        assert d.shape == (2, 1, 8 // (scale // 2), 12 // (scale // 2))
+        torch.testing.assert_close(d[0], torch.full_like(d[0], 7 * 2 / scale), atol=1e-6, rtol=0)
+        torch.testing.assert_close(d[1], torch.full_like(d[1], 2 * 2 / scale), atol=1e-6, rtol=0)
+    # Two equal peaks: the soft argmax is their mean (it is an expectation, not an argmax).
+    vol[0, 3] = 1.0
+    torch.testing.assert_close(volume_prior(vol, 2)[0], torch.full((1, 8, 12), 5.0, dtype=torch.float64))
+
+
+def test_coarse_prior_starts_as_the_soft_argmax_of_the_volume():
+    from edgestereo.model.matching import volume_prior
+    from edgestereo.training.stages import constant_init_coarse
+
+    torch.manual_seed(0)
+    model = EdgeStereo.tiny(max_disp=16, corr_norm="cosine", coarse_prior=True).eval()
+    constant_init_coarse(model, 40.0)  # with the prior: a zero head, whatever the mean
+    left, right = _images(2, 32, 64)
+    with torch.no_grad():
+        out = model(left, right, return_volume=True)
+    torch.testing.assert_close(out["disparities"][0], volume_prior(out["cost_volume"], 4), atol=1e-5, rtol=0)
+    # Without the prior the same init is the constant prediction.
+    plain = EdgeStereo.tiny(max_disp=16, corr_norm="cosine").eval()
+    constant_init_coarse(plain, 40.0)
+    with torch.no_grad():
+        d0 = plain(left, right)["disparities"][0]
+    torch.testing.assert_close(d0, torch.full_like(d0, 10.0))
+
+
+def test_coarse_prior_is_checked():
+    with pytest.raises(ValueError, match="coarse_prior: the soft argmax needs the cosine volume"):
+        EdgeStereo.tiny(coarse_prior=True)
+    with pytest.raises(ValueError, match="coarse_prior: needs a residual pyramid"):
+        EdgeStereo.tiny(pyramid="no_RP", corr_norm="cosine", coarse_prior=True)
+    with pytest.raises(TypeError, match="coarse_prior: expected a bool"):
+        EdgeStereo.tiny(corr_norm="cosine", coarse_prior=1)
+    assert EdgeStereo.small().config["coarse_prior"] is True and EdgeStereo().config["coarse_prior"] is False
+    old = {k: v for k, v in EdgeStereo.tiny().config.items() if k != "coarse_prior"}
+    assert full_config(old)["coarse_prior"] is False
