@@ -6,9 +6,10 @@ computes (``conv_trans`` features of both views, ``corr_1d`` at 1/2), beside the
 
 For the checkpoint (default: the shipped weights) and for a freshly initialised network of the same
 configuration (``torch.manual_seed(0)``): the network's disparity; winner-take-all over the
-displacements of its volume as the network computes it (a dot product of the features); the same
-on the cosine of the features (unit feature vectors: the volume without the features' magnitude);
-the cosine volume averaged over a 5 x 5 box. Scored by ``scene_difficulty.score`` on the
+displacements of the dot-product volume of its features (the paper's volume, the network's own
+unless ``corr_norm="cosine"``); the same on the cosine of the features (unit feature vectors: the
+volume without the features' magnitude; the network's own with ``corr_norm="cosine"``); the
+cosine volume averaged over a 5 x 5 box. Scored by ``scene_difficulty.score`` on the
 validation seed's layered scenes (seed 2): EPE and bad-2 on all pixels and on the non-occluded
 ones. Synthetic scenes only: the held-out real pair is never used here.
 """
@@ -71,8 +72,8 @@ def network_matcher(model):
 def methods(model) -> dict:
     return {
         "network": network_matcher(model),
-        "WTA, its volume": volume_matcher(model, cosine=False),
-        "WTA, its volume as cosine": volume_matcher(model, cosine=True),
+        "WTA, dot product of its features": volume_matcher(model, cosine=False),
+        "WTA, cosine of its features": volume_matcher(model, cosine=True),
         "WTA, cosine, 5x5 box": volume_matcher(model, cosine=True, box=5),
     }
 

@@ -25,8 +25,10 @@ def test_shipped_checkpoint_is_small_and_described():
 def test_load_model_defaults_to_the_shipped_weights():
     model = edgestereo.load_model()
     assert not model.training
-    # The preset as it is now: trained with head_relu=False (docs/training_small.md, the third run).
+    # The preset as it is now (docs/training_small.md, the fourth run): no head ReLU, a cosine
+    # volume and the coarse head a residual over its soft argmax.
     assert dict(model.config) == full_config(SMALL) and model.config["head_relu"] is False
+    assert model.config["corr_norm"] == "cosine" and model.config["coarse_prior"] is True
     ds = LayeredStereo(4, 128, 256, seed=123)  # the training scenes' size; neither their seed nor the val one
     ours, zero = DisparityMetrics(), DisparityMetrics()
     with torch.no_grad():

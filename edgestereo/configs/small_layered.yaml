@@ -1,8 +1,8 @@
 # The shipped weights (edgestereo/weights/small_layered.pt): the small preset on layered
 # natural-texture scenes, all three stages (300 / 1650 / 360 iterations, batch 4): about 30 minutes
-# of an idle 2-core CPU (from the measured exclusive step times, not a measured run) and 94 minutes
-# (5643 s) on the development machine at idle priority beside five developers' jobs (the shipped
-# run: docs/training_small.md).
+# of an idle 2-core CPU (from the measured exclusive step times, not a measured run) and 75 minutes
+# (4475 s) on the development machine shared with two developers' builds, tests and timing runs
+# (the shipped run, the fourth: docs/training_small.md).
 # Iteration counts, not wall-clock caps: the result does not depend on how loaded the machine is. Keys not
 # listed are the paper defaults of configs/paper.yaml; choices that are not the paper's are
 # marked [ours]; the measurements behind them are in docs/training_small.md.
