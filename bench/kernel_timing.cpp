@@ -8,6 +8,12 @@
 //       bench/kernel_timing.cpp csrc/simd/kernels_portable.cpp csrc/simd/kernels_avx2.cpp
 //   /tmp/kernel_timing [threads] [reps] [correlation|warp|warp-bf16|warp-quick|smoothness] [name part]
 //
+// Built with -DES_WARP_CV_KNOB and run with ES_WARP_CV_AB=1, the warp cases' portable
+// column is the avx2 path with its channel-vector rows turned off (the window blocks
+// and their scalar runs only) and the avx2 column the default: the two designs timed
+// in turns in one process (ES_WARP_CV_AB=2: the avx2 column takes the channel-vector
+// rows for every row).
+//
 // Prints one line per op, case and path: the median ms over the repetitions, the paths
 // taking turns within each repetition.
 #include <algorithm>
@@ -31,6 +37,11 @@
 #include "timing_harness.h"
 
 namespace es = edgestereo;
+
+#ifdef ES_WARP_CV_KNOB
+extern "C" int es_warp_cv_policy = 1;
+static const int g_warp_cv_ab = std::getenv("ES_WARP_CV_AB") ? std::atoi(std::getenv("ES_WARP_CV_AB")) : 0;
+#endif
 
 namespace {
 
@@ -118,6 +129,12 @@ void add_warp(std::vector<Case>& cases, int64_t C, int64_t H, int64_t W, const c
   float* gf = buffer(C * H * W);
   float* gd = buffer(H * W);
   auto table = [](es::Isa isa) -> const Kernels& {
+#ifdef ES_WARP_CV_KNOB
+    if (g_warp_cv_ab) {
+      es_warp_cv_policy = isa == es::Isa::avx2 ? g_warp_cv_ab : 0;
+      return kernels<es::Isa::avx2>();
+    }
+#endif
     return isa == es::Isa::avx2 ? kernels<es::Isa::avx2>() : kernels<es::Isa::portable>();
   };
   const int64_t n = C * H * W;

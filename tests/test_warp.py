@@ -67,6 +67,15 @@ def grads(fn, features, disparity, grad, *args):
     return (out, *torch.autograd.grad(out, (f, d), grad))
 
 
+def assert_matches_reference(features, disparity, grad, mode):
+    """The op's output and both gradients against the reference's; returns the op's."""
+    got = grads(edgestereo_ops.disparity_warp, features, disparity, grad, mode)
+    want = grads(reference.disparity_warp, features, disparity, grad, mode)
+    for a, b in zip(got, want):
+        assert_close(a, b)
+    return got
+
+
 # --- values and gradients against the reference --------------------------------
 
 
@@ -82,6 +91,23 @@ def test_matches_reference(name, dtype, mode, isa):
         want = grads(reference.disparity_warp, features, disparity, grad, mode)
         for a, b in zip(got, want):
             assert_close(a, b)
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_mixed_rows_and_channel_groups(dtype, mode, isa):
+    # Rows of one tensor take different designs on the block paths (channel-vector rows
+    # for rough rows, window blocks for smooth ones, chosen per row) and channels split
+    # into full vector groups and a remainder: rough and smooth rows interleaved, a
+    # channel count one past two float32 vectors (and past four float64 ones).
+    b, c, h, w = 2, 17, 6, 83
+    g = torch.Generator().manual_seed(3)
+    features = torch.randn(b, c, h, w, generator=g, dtype=dtype)
+    ramp = torch.linspace(-5.0, 30.0, w, dtype=dtype).expand(b, 1, h, w).clone()
+    rough = -5.0 + 35.0 * torch.rand(b, 1, h, w, generator=g, dtype=dtype)
+    disparity = torch.where((torch.arange(h) % 2 == 0).view(1, 1, h, 1), rough, ramp + 0.2)
+    grad = torch.randn(features.shape, generator=g, dtype=dtype)
+    assert_matches_reference(features, disparity, grad, mode)
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -138,10 +164,7 @@ def test_integer_positions_match_reference(dtype, mode, isa):
     xs[0, 0, 0, :6] = torch.tensor([-1.0, 0.0, w - 1.0, w, -2.0, w + 1.0], dtype=dtype)
     disparity = x - xs
     grad = torch.randn(features.shape, generator=g, dtype=dtype)
-    got = grads(edgestereo_ops.disparity_warp, features, disparity, grad, mode)
-    want = grads(reference.disparity_warp, features, disparity, grad, mode)
-    for a, b_ in zip(got, want):
-        assert_close(a, b_)
+    got = assert_matches_reference(features, disparity, grad, mode)
     # xs = -1 in zeros mode samples F[0] with weight 0 but moves with its slope.
     if mode == "zeros":
         assert torch.all(got[0][0, :, 0, 0] == 0)

@@ -11,6 +11,10 @@
 // sources of a block lie in a window of 2L elements (true wherever the disparity is
 // smooth) the block costs two window loads and a few two-source permutes; other blocks
 // and the row tail run scalar code that sums the same terms in the same order.
+// Where the tuning says so (Tuning::channel_vectors, per row), groups of L channels
+// instead go through channel-vector rows: transposed so that a tap is one vector load
+// for L channels whatever the disparity, and the feature gradient scattered per tap
+// into transposed accumulator rows (no gather lists); the same sums again.
 //
 // Storage S (float, double, bf16, fp16) is what the tensors hold; T = compute_t<S> is
 // what the plan and every sum are in (float for the 16-bit types): features and
@@ -30,6 +34,10 @@
 //   vpmovzxwd + vpslld (bf16 in), integer rounding + vpackusdw (bf16 out), F16C
 //   vcvtph2ps / vcvtps2ph (fp16). No gathers. The runs of blocks whose taps do not
 //   fit (rough disparities) are scalar loads and stores (one-lane F16C for fp16).
+//   The channel-vector rows: 8 x 8 transposes of vunpcklps/vunpckhps, vshufps and
+//   vperm2f128, aligned vmovaps loads and stores of the transposed rows at the tap
+//   indices, vbroadcastss coefficients, vfmadd231ps; the row tails use vmaskmovps'
+//   load form and plain stores through the stack.
 //   prefetcht0 for the channel rows (the hardware prefetcher does not follow C
 //   interleaved streams).
 // - avx512 (UNVERIFIED here: compiled, never run on this project's AMD machine): the
@@ -41,6 +49,12 @@
 #endif
 
 #include "disparity_warp/kernel.h"
+#ifdef ES_WARP_CV_KNOB
+// bench/kernel_timing.cpp's A/B build only (never in the extension): 0 turns the
+// channel-vector rows off, 2 takes them for every row, 1 is the tuning's choice; so
+// that one binary times the designs in turns.
+extern "C" int es_warp_cv_policy;
+#endif
 
 namespace edgestereo {
 namespace disparity_warp {
@@ -477,6 +491,8 @@ struct Scratch {
   Slot<L, T>* slots;
   T* gd;  // backward: the disparity-gradient row's sums (16-bit storage only)
   T* rows;  // forward, 16-bit storage: 2 kGroup rows of W for forward_run
+  T* ft;    // channel-vector rows: features as [W][L] (Tune::channel_vectors)
+  T* gt;    // backward: grad_out as [W][L]
 };
 
 inline int64_t align64(int64_t n) { return (n + 63) & ~int64_t(63); }
@@ -503,6 +519,11 @@ int64_t carve(const Shape& s, bool backward, bool half, char* base, Scratch<T, L
   sc->slots = nullptr;
   sc->gd = nullptr;
   sc->rows = nullptr;
+  sc->ft = sc->gt = nullptr;
+  if (Tune::channel_vectors) {
+    sc->ft = reinterpret_cast<T*>(take(W * L * sizeof(T)));
+    if (backward) sc->gt = reinterpret_cast<T*>(take(W * L * sizeof(T)));
+  }
   if (!backward && half && Tune::blocks) sc->rows = reinterpret_cast<T*>(take(2 * Tune::group * W * sizeof(T)));
   if (backward) {
     sc->csr.off = reinterpret_cast<int64_t*>(take((W + 1) * 8));
@@ -567,6 +588,187 @@ struct Rows {
 // Channels are walked in groups of kGroup per block (Tune::group).
 constexpr int64_t kGroup = Tune::group;
 
+// ---------------------------------------------------------------------------
+// Channel-vector rows (Tune::channel_vectors): a group of L = N channels' rows is
+// transposed into a [W][L] buffer (L1/L2-resident), so that the L channels at one
+// position are one vector: every tap is one aligned vector load at its index and
+// every plan coefficient one broadcast, whatever the disparity, and the outputs are
+// transposed back into the channel rows L positions at a time (full-vector stores).
+// The same terms in the same order as the window blocks and the scalar rows.
+// The row passes prefetch the rows of the pass after them (Ahead) rather than their
+// own rows a fixed distance ahead: in two runs of the backward on C32 544x960
+// (bench/kernel_timing.cpp, 2 threads, Zen 3, against the window blocks in turns) the
+// rough rows went from 15.9 / 17.3 ms (0.58 / 0.61x) to 15.8 / 15.4 ms (0.58 / 0.57x),
+// the smooth ones 0.86 / 0.89x -> 0.84 / 0.83x; own-row distances of 64 to 1024
+// elements measured no better than 64.
+constexpr int64_t kCvAhead = 64;  // elements; only where no earlier pass prefetched
+
+// Rows a later pass will touch: a pass prefetches their tile x beside its own, so
+// that the later pass finds them in cache.
+template <class S>
+struct Ahead {
+  const S* base;  // null: nothing
+  int64_t start;
+  bool write;
+};
+template <class S>
+inline Ahead<S> ahead(const S* base, int64_t start, bool write) {
+  return Ahead<S>{start >= 0 ? base : nullptr, start, write};
+}
+template <int L, class S>
+inline void prefetch_tile(const Ahead<S>& a, int64_t HW, int64_t size, int64_t x) {
+  constexpr int64_t e = sizeof(S);
+  if (!a.base || (x * e) % 64 >= L * e) return;  // once per line
+  for (int c = 0; c < L; ++c) {
+    const int64_t at = a.start + c * HW + x;
+    if (at >= size) break;
+    if (a.write) {
+      __builtin_prefetch(a.base + at, 1, 3);
+    } else {
+      __builtin_prefetch(a.base + at, 0, 3);
+    }
+  }
+}
+
+// dst[x * L + c] = src row c at x, for the L rows at r.start + c * r.HW.
+template <class V, class S, class A>
+void to_channel_vectors(const Rows<typename V::T>& r, const S* src, typename V::T* dst,
+                        const Ahead<A>& next) {
+  using Io = sv::Io<S>;
+  constexpr int L = V::N;
+  const int64_t W = r.W, full = W / L * L;
+  typename V::R v[L];
+  for (int64_t x = 0; x < full; x += L) {
+    prefetch_tile<L>(next, r.HW, r.size, x);
+    for (int c = 0; c < L; ++c) {
+      const int64_t row = r.start + c * r.HW;
+      v[c] = Io::loadu(src + row + x);
+    }
+    V::transpose(v);
+    for (int j = 0; j < L; ++j) V::store(dst + (x + j) * L, v[j]);
+  }
+  if (full < W) {
+    for (int c = 0; c < L; ++c) v[c] = Io::load_n(src + r.start + c * r.HW + full, W - full);
+    V::transpose(v);
+    for (int64_t j = 0; j < W - full; ++j) V::store(dst + (full + j) * L, v[j]);
+  }
+}
+
+// Stores the transposed tile v (v[c]: channel c at x .. x + n - 1) into the L rows.
+template <class V, class S>
+inline void from_channel_vectors(const Rows<typename V::T>& r, typename V::R* v, S* out, int64_t x,
+                                 int64_t n) {
+  using Io = sv::Io<S>;
+  constexpr int L = V::N;
+  V::transpose(v);
+  for (int c = 0; c < L; ++c) {
+    const int64_t row = r.start + c * r.HW;
+    if (n == L) {
+      Io::storeu(out + row + x, v[c]);
+    } else {
+      Io::store_n(out + row + x, v[c], n);
+    }
+  }
+}
+
+// out[x] = wa[x] * F[i0[x]] + wb[x] * F[i1[x]] for the group's L channels at once.
+// next: the first row of the next group (-1: none), prefetched by the second pass.
+template <class V, class S>
+void forward_cv(const Rows<typename V::T>& r, const Plan<typename V::T>& p, const S* F, S* out,
+                typename V::T* ft, int64_t next) {
+  constexpr int L = V::N;
+  to_channel_vectors<V>(r, F, ft, ahead(static_cast<const S*>(out), r.start, true));
+  const Ahead<S> nf = ahead(F, next, false);
+  typename V::R o[L];
+  for (int64_t x = 0; x < r.W; x += L) {
+    const int64_t n = r.W - x < L ? r.W - x : L;
+    prefetch_tile<L>(nf, r.HW, r.size, x);
+    for (int64_t j = 0; j < n; ++j) {
+      const int64_t xi = x + j;
+      o[j] = V::fmadd(V::bcast(p.wa + xi), V::load(ft + p.i0[xi] * L),
+                      V::mul(V::bcast(p.wb + xi), V::load(ft + p.i1[xi] * L)));
+    }
+    for (int64_t j = n; j < L; ++j) o[j] = V::zero();
+    from_channel_vectors<V>(r, o, out, x, n);
+  }
+}
+
+// Both gradients for the group's L channels: the features transposed (for the
+// disparity gradient), then one pass over grad_out's tiles that sums the disparity
+// gradient (channel c = 0, 1, ... in turn per lane, continuing gd) and scatters each
+// position's transposed grad_out vector into the feature gradient's [W][L]
+// accumulator rows at its two taps (x ascending, taps of weight 0 left out: the
+// per-target sums of the CSR lists, term for term and in their order, without
+// building them), then the accumulator transposed into the channel rows.
+template <class V, class S>
+void backward_cv(const Rows<typename V::T>& r, const Scratch<typename V::T, V::N>& sc,
+                 const Pointers<S>& p, typename V::T* gd, int64_t next) {
+  using T = typename V::T;
+  using Io = sv::Io<S>;
+  using VIo = sv::Io<T>;
+  using R = typename V::R;
+  constexpr int L = V::N;
+  const int64_t W = r.W;
+  const Plan<T>& pl = sc.plan;
+  T *ft = sc.ft, *acc_rows = sc.gt;
+  // Each pass prefetches what the next one reads or writes: grad_out, then the
+  // feature gradient's rows, then the next group's first rows.
+  if (gd) to_channel_vectors<V>(r, p.features, ft, ahead(p.grad_out, r.start, false));
+  if (p.grad_features) std::memset(acc_rows, 0, size_t(W) * L * sizeof(T));
+  const Ahead<S> ngf = ahead(static_cast<const S*>(p.grad_features), p.grad_features ? r.start : -1, true);
+  for (int64_t x = 0; x < W; x += L) {
+    const int64_t n = W - x < L ? W - x : L;
+    prefetch_tile<L>(ngf, r.HW, r.size, x);
+    R gv[L];
+    for (int c = 0; c < L; ++c) {
+      const int64_t row = r.start + c * r.HW;
+      if (!gd) prefetch_read(p.grad_out, row + x + kCvAhead, r.size);
+      gv[c] = n == L ? Io::loadu(p.grad_out + row + x) : Io::load_n(p.grad_out + row + x, n);
+    }
+    if (gd) {
+      R sl[L];
+      for (int64_t j = 0; j < n; ++j) {
+        const int64_t xi = x + j;
+        sl[j] = V::fmadd(V::bcast(pl.ga + xi), V::load(ft + pl.i0[xi] * L),
+                         V::mul(V::bcast(pl.gb + xi), V::load(ft + pl.i1[xi] * L)));
+      }
+      for (int64_t j = n; j < L; ++j) sl[j] = V::zero();
+      V::transpose(sl);
+      R acc = r.first ? V::zero() : (n == L ? V::loadu(gd + x) : VIo::load_n(gd + x, n));
+      for (int c = 0; c < L; ++c) acc = V::fmadd(gv[c], sl[c], acc);
+      if (n == L) {
+        V::storeu(gd + x, acc);
+      } else {
+        VIo::store_n(gd + x, acc, n);
+      }
+    }
+    if (p.grad_features) {
+      V::transpose(gv);
+      for (int64_t j = 0; j < n; ++j) {
+        const int64_t xi = x + j;
+        if (pl.wa[xi] != T(0)) {
+          T* a = acc_rows + pl.i0[xi] * L;
+          V::store(a, V::fmadd(V::bcast(pl.wa + xi), gv[j], V::load(a)));
+        }
+        if (pl.wb[xi] != T(0)) {
+          T* b = acc_rows + pl.i1[xi] * L;
+          V::store(b, V::fmadd(V::bcast(pl.wb + xi), gv[j], V::load(b)));
+        }
+      }
+    }
+  }
+  if (!p.grad_features) return;
+  const Ahead<S> nx = ahead(gd ? p.features : p.grad_out, next, false);
+  R a[L];
+  for (int64_t t = 0; t < W; t += L) {
+    const int64_t n = W - t < L ? W - t : L;
+    prefetch_tile<L>(nx, r.HW, r.size, t);
+    for (int64_t j = 0; j < n; ++j) a[j] = V::load(acc_rows + (t + j) * L);
+    for (int64_t j = n; j < L; ++j) a[j] = V::zero();
+    from_channel_vectors<V>(r, a, p.grad_features, t, n);
+  }
+}
+
 template <class V, bool kFull, bool kStream, class S>
 void forward_block(const Rows<typename V::T>& r, const TapBlock<V>& blk, const S* F, S* out,
                    int64_t x) {
@@ -621,6 +823,35 @@ void forward_row_simd(const Rows<typename V::T>& r, const Plan<typename V::T>& p
   forward_run(plan, F + r.start, out + r.start, r.HW, r.C, r.W, nblk * L, r.W, rows);
 }
 
+// The first row of the channel group at c of this work item, or of the next item's
+// first group when c is past the channels (-1 past the chunk's last item).
+inline int64_t next_group(const Shape& s, int64_t item, int64_t end, int64_t c) {
+  if (c >= s.C) {
+    c = 0;
+    if (++item >= end) return -1;
+  }
+  const int64_t y = item % s.H, b = item / s.H;
+  return ((b * s.C + c) * s.H + y) * s.W;
+}
+
+// Whether a row's groups of L channels take the channel-vector rows: where the
+// path's tuning says so, for rows with at least 1 / share of their blocks not fitting
+// a window (share 0: every row).
+template <class V>
+bool channel_vector_row(const TapBlock<V>* taps, int64_t nblk, int64_t share) {
+  if constexpr (!Tune::channel_vectors) {
+    return false;
+  } else {
+#ifdef ES_WARP_CV_KNOB
+    if (es_warp_cv_policy != 1) return es_warp_cv_policy == 2;
+#endif
+    if (share == 0) return true;
+    int64_t rough = 0;
+    for (int64_t k = 0; k < nblk; ++k) rough += taps[k].win.n < 0;
+    return rough * share >= nblk;
+  }
+}
+
 template <class S>
 void forward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin, int64_t end) {
   using T = sv::compute_t<S>;
@@ -637,7 +868,14 @@ void forward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin,
       TapBlock<V>* blocks = static_cast<TapBlock<V>*>(sc.taps);
       plan_row_blocks<V>(s, p.disparity + item * W, sc.plan, mask, blocks);
       const bool nt = streams<S, L>(s, p.out);
-      for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
+      int64_t c0 = 0;
+      if (channel_vector_row<V>(blocks, W / L, sv::Io<S>::kNative ? Tune::cv_share_forward : Tune::cv_share_forward_half)) {
+        for (; c0 + L <= C; c0 += L) {
+          const Rows<T> rg{L, W, HW, r.start + c0 * HW, r.size, c0 == 0};
+          forward_cv<V>(rg, sc.plan, p.features, p.out, sc.ft, next_group(s, item, end, c0 + L));
+        }
+      }
+      for (; c0 < C; c0 += kGroup) {
         const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
                          c0 == 0};
         if (nt) {
@@ -861,14 +1099,20 @@ void backward(const Shape& s, const Pointers<S>& p, void* scratch, int64_t begin
     if constexpr (Tune::blocks) {
       plan_row_blocks<V>(s, disp, sc.plan, static_cast<S*>(nullptr),
                          static_cast<TapBlock<V>*>(sc.taps));
-      if (need_f) {
+      const TapBlock<V>* taps = static_cast<const TapBlock<V>*>(sc.taps);
+      const int64_t ncv = channel_vector_row<V>(taps, W / L, Tune::cv_share_backward) ? C / L * L : 0;
+      if (need_f && ncv < C) {
         plan_csr(sc.plan, W, sc.csr);
         plan_target_blocks<L>(sc.csr, W, sc.wins, sc.slots);
       }
       const bool nt = need_f && streams<S, L>(s, p.grad_features);
       if (C == 0 && gd) std::memset(gd, 0, W * sizeof(T));
       // Groups in channel order: each disparity-gradient lane sums c = 0, 1, ... in turn.
-      for (int64_t c0 = 0; c0 < C; c0 += kGroup) {
+      for (int64_t c0 = 0; c0 < ncv; c0 += L) {
+        const Rows<T> rg{L, W, HW, r.start + c0 * HW, r.size, c0 == 0};
+        backward_cv<V>(rg, sc, p, gd, next_group(s, item, end, c0 + L));
+      }
+      for (int64_t c0 = ncv; c0 < C; c0 += kGroup) {
         const Rows<T> rg{C - c0 < kGroup ? C - c0 : kGroup, W, HW, r.start + c0 * HW, r.size,
                          c0 == 0};
         if (nt) {

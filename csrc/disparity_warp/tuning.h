@@ -15,6 +15,13 @@ struct Tuning {
   static constexpr int64_t ahead = 4;
   // Outputs of at least this many bytes are written with streaming stores.
   static constexpr int64_t stream_bytes = int64_t(16) << 20;
+  // Channel-vector rows (kernel_impl.h) for the rows with at least 1 / cv_share_* of
+  // their blocks not fitting a window (0: every row): forward (16-bit storage: _half)
+  // and backward.
+  static constexpr bool channel_vectors = false;
+  static constexpr int64_t cv_share_forward = 4;
+  static constexpr int64_t cv_share_forward_half = 4;
+  static constexpr int64_t cv_share_backward = 4;
 };
 
 // The baseline ISA has no variable permute: scalar rows, channel by channel.
@@ -25,6 +32,10 @@ struct Tuning<::edgestereo::Isa::portable> {
   static constexpr int64_t group = 1;
   static constexpr int64_t ahead = 0;
   static constexpr int64_t stream_bytes = int64_t(1) << 62;
+  static constexpr bool channel_vectors = false;
+  static constexpr int64_t cv_share_forward = 4;
+  static constexpr int64_t cv_share_forward_half = 4;
+  static constexpr int64_t cv_share_backward = 4;
 };
 
 // AVX2: a 32-byte vector is half a 64-byte line, so each block visit writes half a
@@ -39,6 +50,14 @@ struct Tuning<::edgestereo::Isa::portable> {
 // 544x960 forward went from 0.55-0.57x to 0.44-0.47x the portable path's time
 // (float32, constant and smooth disparities; bfloat16 0.39-0.41x -> 0.34-0.37x).
 // Groups of 2 or 1 channels measured no better than 4.
+// Channel-vector rows (bench/kernel_timing.cpp built with -DES_WARP_CV_KNOB, the
+// designs in turns, C32 544x960, 2 threads, Zen 3; ms without -> with): backward
+// 16.7-20.8 -> 15.4-18.4 (constant), 19.1-19.7 -> 15.2-15.6 (smooth), 25.7-26.2 ->
+// 15.2-16.3 (rough) in every row; forward only in rough rows, where 9.0-9.6 ->
+// 7.4-7.8 (in every row the constant and smooth forwards were 1.04-1.08x slower);
+// bfloat16 in every row: forward 6.2-6.3 -> 5.7-6.0 (constant), 6.0-6.1 -> 5.5-5.6
+// (smooth), 10.6 -> 5.4-5.6 (rough), backward 17.7-18.2 -> 14.6-15.2, 21.0-22.7 ->
+// 16.0-16.3, 33.8-33.9 -> 15.5-15.8.
 template <>
 struct Tuning<::edgestereo::Isa::avx2> {
   static constexpr bool blocks = true;
@@ -46,6 +65,10 @@ struct Tuning<::edgestereo::Isa::avx2> {
   static constexpr int64_t group = 4;
   static constexpr int64_t ahead = 4;
   static constexpr int64_t stream_bytes = int64_t(1) << 62;
+  static constexpr bool channel_vectors = true;
+  static constexpr int64_t cv_share_forward = 4;
+  static constexpr int64_t cv_share_forward_half = 0;
+  static constexpr int64_t cv_share_backward = 0;
 };
 
 // Measured on the Xeon (an earlier session): groups of 4 channels per block (their
@@ -59,4 +82,8 @@ struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int64_t group = 4;
   static constexpr int64_t ahead = 4;
   static constexpr int64_t stream_bytes = int64_t(16) << 20;
+  static constexpr bool channel_vectors = false;
+  static constexpr int64_t cv_share_forward = 4;
+  static constexpr int64_t cv_share_forward_half = 4;
+  static constexpr int64_t cv_share_backward = 4;
 };
