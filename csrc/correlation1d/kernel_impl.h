@@ -319,10 +319,10 @@ FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
 // to sb[(i NV + h) N] for the caller's masked emission. No diagonal round trip
 // through L1 and no deferred-store bookkeeping: with 8 channels a group
 // (group-wise) that bookkeeping cost more than the FMAs.
-template <class E, int TT>
+template <class E, int TT, bool MASK>
 void fwd_line_tile(const sv::compute_t<E>* ls, int64_t lp, const sv::compute_t<E>* rs, int64_t rp, int64_t cg,
                    E* out, int64_t plane, int nk, bool stream, typename sv::Vec<sv::compute_t<E>>::R scale,
-                   sv::compute_t<E>* sb) {
+                   sv::compute_t<E>* sb, int64_t am, int64_t em) {
   using T = sv::compute_t<E>;
   using V = sv::Vec<T>;
   using R = typename V::R;
@@ -354,7 +354,12 @@ void fwd_line_tile(const sv::compute_t<E>* ls, int64_t lp, const sv::compute_t<E
       if (i >= nk) break;
 #pragma GCC unroll 4
       for (int h = 0; h < NV; ++h) {
-        const R v = V::mul(acc[i][h], scale);
+        R v = V::mul(acc[i][h], scale);
+        if (MASK) {  // lanes [a, e) pair on the row (as in emit_group)
+          const int a = static_cast<int>(clamp64(am + i - h * N, 0, N));
+          const int e = static_cast<int>(clamp64(em + i - h * N, a, N));
+          v = a < e ? V::keep(v, a, e) : V::zero();
+        }
         if (stream)
           Io::stream(out + i * plane + h * N, v);
         else
@@ -371,7 +376,8 @@ void fwd_line_tile(const sv::compute_t<E>* ls, int64_t lp, const sv::compute_t<E
 
 template <class E>
 using FwdLineTileFn = void (*)(const sv::compute_t<E>*, int64_t, const sv::compute_t<E>*, int64_t, int64_t, E*,
-                               int64_t, int, bool, typename sv::Vec<sv::compute_t<E>>::R, sv::compute_t<E>*);
+                               int64_t, int, bool, typename sv::Vec<sv::compute_t<E>>::R, sv::compute_t<E>*,
+                               int64_t, int64_t);
 
 // Displacements per line tile: Tune::fwd_line_acc accumulators over NV vectors.
 template <class E>
@@ -379,22 +385,22 @@ constexpr int line_tile_max() {
   return static_cast<int>(max64(1, Tune::fwd_line_acc / line_vectors<E>()));
 }
 
-template <class E, int TT>
+template <class E, int TT, bool MASK>
 FwdLineTileFn<E> line_tile_for() {
-  if constexpr (TT <= line_tile_max<E>()) return &fwd_line_tile<E, TT>;
+  if constexpr (TT <= line_tile_max<E>()) return &fwd_line_tile<E, TT, MASK>;
   return nullptr;
 }
 
-template <class E>
+template <class E, bool MASK>
 FwdLineTileFn<E> pick_line_tile(int64_t tt) {
   switch (tt) {
-    case 1: return line_tile_for<E, 1>();
-    case 2: return line_tile_for<E, 2>();
-    case 3: return line_tile_for<E, 3>();
-    case 4: return line_tile_for<E, 4>();
-    case 5: return line_tile_for<E, 5>();
-    case 6: return line_tile_for<E, 6>();
-    default: return line_tile_for<E, 7>();
+    case 1: return line_tile_for<E, 1, MASK>();
+    case 2: return line_tile_for<E, 2, MASK>();
+    case 3: return line_tile_for<E, 3, MASK>();
+    case 4: return line_tile_for<E, 4, MASK>();
+    case 5: return line_tile_for<E, 5, MASK>();
+    case 6: return line_tile_for<E, 6, MASK>();
+    default: return line_tile_for<E, 7, MASK>();
   }
 }
 
@@ -425,7 +431,8 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   const int64_t TT = lines ? ceil_div(nd, ntiles) : max64(2, round_up(ceil_div(nd, ntiles), 2));
   const int64_t nt = ntiles * TT;
   const FwdTileFn<T> tile = lines ? nullptr : pick_fwd_tile<T>(TT, direct);
-  const FwdLineTileFn<E> line_tile = lines ? pick_line_tile<E>(TT) : nullptr;
+  const FwdLineTileFn<E> line_tile = lines ? pick_line_tile<E, false>(TT) : nullptr;
+  const FwdLineTileFn<E> line_tile_masked = lines ? pick_line_tile<E, true>(TT) : nullptr;
   // Columns staged per class: x vectors, or whole lines for the line tiles.
   const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, lines ? P : N);
   // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
@@ -532,14 +539,15 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
             // Skip a tile whose right columns j' = x0 + l - k all lie off the row.
             const int64_t jfirst = jb + S * (x0 - (k0 + nk - 1)), jlast = jb + S * (x0 + P - 1 - k0);
             const bool none = jlast < 0 || jfirst >= W;
-            if (!none && whole && k0 >= kf0 && k0 + nk <= kf1) {
-              line_tile(LS + x0, lp, RS + (x0 - k0 - jlo), rp, cg, prow + x0, plane, static_cast<int>(nk),
-                        stream_out, scale, nullptr);
+            if (!none && whole) {  // masked at the band ends only where some lane is off the row
+              (k0 >= kf0 && k0 + nk <= kf1 ? line_tile : line_tile_masked)(
+                  LS + x0, lp, RS + (x0 - k0 - jlo), rp, cg, prow + x0, plane, static_cast<int>(nk), stream_out,
+                  scale, nullptr, a0 + k0 - x0, e0 + k0 - x0);
               continue;
             }
             if (!none)
               line_tile(LS + x0, lp, RS + (x0 - k0 - jlo), rp, cg, nullptr, plane, static_cast<int>(nk),
-                        stream_out, scale, SB);
+                        stream_out, scale, SB, 0, 0);
             for (int64_t i = 0; i < nk; ++i) {
               const int64_t k = k0 + i;
               for (int h = 0; h < nv; ++h) {
