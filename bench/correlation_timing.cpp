@@ -98,6 +98,9 @@ int main(int argc, char** argv) {
   add<float>(cases, part, "main", "f32", 128, 272, 480, 96, 0, 1);
   add<float>(cases, part, "residual", "f32", 32, 544, 960, 10, -10, 1);
   add<float>(cases, part, "group-wise", "f32", 320, 64, 128, 47, 0, 40);
+  // The group-wise shape with 16 and 32 channels a group (store policy, see tuning.h).
+  add<float>(cases, part, "gwc-c16", "f32", 320, 64, 128, 47, 0, 20);
+  add<float>(cases, part, "gwc-c32", "f32", 320, 64, 128, 47, 0, 10);
   add<es::bf16>(cases, part, "main", "bf16", 128, 272, 480, 96, 0, 1);
   add<es::bf16>(cases, part, "residual", "bf16", 32, 544, 960, 10, -10, 1);
   for (const Case& c : cases) {

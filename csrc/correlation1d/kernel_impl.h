@@ -447,7 +447,7 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   T* const LS = buf + o_ls;
   T* const RS = buf + o_rs;
   T* const SB = buf + o_sb;
-  const bool stream_out = stream_forward<E>(s);
+  const bool stream_out = stream_forward<E>(s) && (!lines || Tune::stream_fwd_lines);
   const typename V::GI out_idx = V::index(-(N - 1));  // lane l reads SB[(t = k - l)][l]
   const typename V::R scale = V::set1(T(1) / T(cg));
   for (int64_t item = begin; item < end; ++item) {
@@ -525,17 +525,20 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
         // Line tiles, emitted as they finish: from the registers where every lane
         // of the tile pairs on the row (the whole line, planes k in [kf0, kf1) of
         // both ends), else through SB with the band-end masks as in emit_group.
+        // Displacement tiles outer, lines inner: a tile's TT planes are written
+        // along the row before the next TT (TT write streams at a time, not D;
+        // group-wise fwd 8.2-8.5 -> 7.8-8.2 ms streamed, and see stream_fwd_lines).
         const bool line_aligned = (reinterpret_cast<uintptr_t>(row0) & (Io::kBytes - 1)) == 0;
-        for (int64_t x0 = 0; x0 < Xp; x0 += P) {
-          const int nv = static_cast<int>(min64(NV, (Xp - x0) / N));
-          const int nx_last = static_cast<int>(min64(N, Xn - (x0 + (NV - 1) * N)));
-          // Lanes [0, N) of vectors 0 and NV - 1 pair on the row for k in [kf0, kf1).
-          const int64_t kf0 = x0 + P - e0, kf1 = x0 - a0 + 1;
-          const bool whole = S == 1 && nv == NV && nx_last == N &&
-                             (!stream_out || (planes_aligned && line_aligned));
-          for (int64_t it = 0; it < ntiles; ++it) {
-            const int64_t k0 = it * TT, nk = min64(TT, D - k0);
-            E* const prow = row0 + k0 * plane;
+        for (int64_t it = 0; it < ntiles; ++it) {
+          const int64_t k0 = it * TT, nk = min64(TT, D - k0);
+          E* const prow = row0 + k0 * plane;
+          for (int64_t x0 = 0; x0 < Xp; x0 += P) {
+            const int nv = static_cast<int>(min64(NV, (Xp - x0) / N));
+            const int nx_last = static_cast<int>(min64(N, Xn - (x0 + (NV - 1) * N)));
+            // Lanes [0, N) of vectors 0 and NV - 1 pair on the row for k in [kf0, kf1).
+            const int64_t kf0 = x0 + P - e0, kf1 = x0 - a0 + 1;
+            const bool whole = S == 1 && nv == NV && nx_last == N &&
+                               (!stream_out || (planes_aligned && line_aligned));
             // Skip a tile whose right columns j' = x0 + l - k all lie off the row.
             const int64_t jfirst = jb + S * (x0 - (k0 + nk - 1)), jlast = jb + S * (x0 + P - 1 - k0);
             const bool none = jlast < 0 || jfirst >= W;

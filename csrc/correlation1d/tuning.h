@@ -40,6 +40,7 @@ struct Tuning {
   // vector: kept where nothing else was measured.)
   static constexpr int64_t stream_bytes = 0;
   static constexpr int64_t stream_fwd_min_planes = 1;
+  static constexpr bool stream_fwd_lines = true;  // (the line tiles' volume, if fwd_lines)
   static constexpr bool stream_bwd = true;
 };
 
@@ -79,6 +80,13 @@ struct Tuning<::edgestereo::Isa::avx2> {
   // the residual backward 72 against 87 ms plain.
   static constexpr int64_t stream_bytes = int64_t(16) << 20;
   static constexpr int64_t stream_fwd_min_planes = 1;
+  // The line tiles' volume (bands up to narrow_fwd) is stored plain: since they go
+  // over the line tiles displacement-tile major (each tile's TT planes written along
+  // the whole row before the next TT), plain stores beat streamed ones at every size
+  // measured: group-wise fwd 8.0-8.2 -> 6.5-6.8 ms, residual 16.1-17.8 -> 15.4-16.0,
+  // 16 channels a group (GwcNet's shape, 20 groups) 5.0-5.9 -> 4.7-5.2
+  // (bench/correlation_timing.cpp, 5 interleaved rounds; the commit adding it).
+  static constexpr bool stream_fwd_lines = false;
   static constexpr bool stream_bwd = true;
 };
 
@@ -99,5 +107,6 @@ struct Tuning<::edgestereo::Isa::avx512> {
   // vector is one whole line per visit).
   static constexpr int64_t stream_bytes = 0;
   static constexpr int64_t stream_fwd_min_planes = 1;
+  static constexpr bool stream_fwd_lines = true;  // (the line tiles' volume, if fwd_lines)
   static constexpr bool stream_bwd = true;
 };
