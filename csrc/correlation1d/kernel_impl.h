@@ -973,20 +973,20 @@ void backward_lines(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t
   T* const GR = buf + o_g;  // G'[k][x' - wlo]
   T* const CT = buf + o_c;  // RS[c][j' + D - 1] or LS[c][x' - jl] (one at a time)
   T* const SB = buf + o_sb;
-  const bool stream_out = stream_backward<E>(s);
+  const bool stream_out = stream_backward<E>(s) && Tune::stream_bwd_lines;
   const int64_t plane = s.H * s.W;
   const bool planes_aligned = (plane * int64_t(sizeof(E))) % Io::kBytes == 0;
   const typename V::R scale = V::set1(T(1) / T(cg));
   // Writes one gradient's class row: lines q0 = 0, P, .. of nq columns at positions
   // pos0 + S q of channel rows first_row + c plane, tile_at(q0, c0, nc, out, sb) per
-  // line and channel block.
+  // channel block and line (blocks outer: nc rows written at a time, not cg).
   auto gradient = [&](auto tile_at, E* first_row, int64_t nq, int64_t pos0) {
     const bool aligned = (reinterpret_cast<uintptr_t>(first_row + pos0) & (Io::kBytes - 1)) == 0;
-    for (int64_t q0 = 0; q0 < nq; q0 += P) {
-      const bool whole = S == 1 && nq - q0 >= P && (!stream_out || (planes_aligned && aligned));
-      for (int64_t bl = 0; bl < nblocks; ++bl) {
-        const int64_t c0 = bl * cg / nblocks, nc = (bl + 1) * cg / nblocks - c0;
-        E* const out = first_row + c0 * plane;
+    for (int64_t bl = 0; bl < nblocks; ++bl) {
+      const int64_t c0 = bl * cg / nblocks, nc = (bl + 1) * cg / nblocks - c0;
+      E* const out = first_row + c0 * plane;
+      for (int64_t q0 = 0; q0 < nq; q0 += P) {
+        const bool whole = S == 1 && nq - q0 >= P && (!stream_out || (planes_aligned && aligned));
         if (whole) {
           tile_at(q0, c0, nc, out + pos0 + q0, nullptr);
           continue;

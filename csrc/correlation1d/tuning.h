@@ -42,6 +42,7 @@ struct Tuning {
   static constexpr int64_t stream_fwd_min_planes = 1;
   static constexpr bool stream_fwd_lines = true;  // (the line tiles' volume, if fwd_lines)
   static constexpr bool stream_bwd = true;
+  static constexpr bool stream_bwd_lines = true;  // (backward_lines' gradients, if stream_bwd)
 };
 
 template <>
@@ -88,6 +89,12 @@ struct Tuning<::edgestereo::Isa::avx2> {
   // (bench/correlation_timing.cpp, 5 interleaved rounds; the commit adding it).
   static constexpr bool stream_fwd_lines = false;
   static constexpr bool stream_bwd = true;
+  // backward_lines' gradients (bands up to bwd_lines_max_d) are stored plain, a
+  // channel block's rows written along the whole row before the next block's:
+  // residual bwd f32 33.4/33.1/32.6/36.2/32.7/38.6 -> 29.2/29.1/32.4/31.9/34.2/31.0 ms,
+  // bf16 33.3/33.7/33.5/35.7 -> 26.0/26.0/25.7/29.9. backward_lanes keeps streaming
+  // (plain: main bf16 bwd 68-70 -> 78-80 ms).
+  static constexpr bool stream_bwd_lines = false;
 };
 
 template <>
@@ -109,4 +116,5 @@ struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int64_t stream_fwd_min_planes = 1;
   static constexpr bool stream_fwd_lines = true;  // (the line tiles' volume, if fwd_lines)
   static constexpr bool stream_bwd = true;
+  static constexpr bool stream_bwd_lines = true;  // (backward_lines' gradients, if stream_bwd)
 };
