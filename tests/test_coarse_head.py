@@ -27,14 +27,15 @@ def _coarse_with_negative_weights(model):
 
 def test_small_coarse_head_is_not_capped_by_its_bias():
     torch.manual_seed(0)
-    d, bias = _coarse_with_negative_weights(EdgeStereo.small())
+    # The head alone (without the preset's soft-argmax prior, which would lift the output anyway).
+    d, bias = _coarse_with_negative_weights(EdgeStereo.small(coarse_prior=False))
     assert float(d.max()) > bias + 0.1, "the coarse disparity cannot exceed the head's bias"
 
 
 def test_with_the_relu_the_coarse_head_is_capped():
     # What the test above guards against (Table 1's head, kept for the paper's width and for old checkpoints).
     torch.manual_seed(0)
-    d, bias = _coarse_with_negative_weights(EdgeStereo.small(head_relu=True))
+    d, bias = _coarse_with_negative_weights(EdgeStereo.small(head_relu=True, coarse_prior=False))
     assert float(d.max()) <= bias + 1e-6
 
 
