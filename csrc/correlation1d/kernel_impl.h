@@ -182,6 +182,13 @@ constexpr int64_t line_vectors() {
   return max64(1, 64 / (int64_t(sv::Vec<sv::compute_t<E>>::N) * int64_t(sizeof(E))));
 }
 
+// Vectors per forward line tile (see fwd_line_tile): a line, or fewer where the path's
+// tuning says so (Tune::fwd_line_vectors_max).
+template <class E>
+constexpr int64_t fwd_line_vectors() {
+  return min64(line_vectors<E>(), Tune::fwd_line_vectors_max);
+}
+
 // Row (b, y) of plane c of a [B, Cx, H, W] tensor.
 template <class P>
 P* plane_row(P* base, const Shape& s, int64_t cx, int64_t b, int64_t c, int64_t y) {
@@ -310,9 +317,9 @@ FwdTileFn<T> pick_fwd_tile(int64_t tt, bool direct) {
 }
 
 // Direct tile over one output line (Tune::fwd_lines): NV x vectors (one 64-byte
-// line of each plane of the storage type E) by TT displacements k0 + i, NV TT
-// accumulators, per channel NV aligned left loads and NV TT unaligned right loads
-// (vmovaps, vfmadd231ps with a memory operand: on avx2 TT = 7, NV = 2 is 14
+// line of each plane of the storage type E, or fewer: fwd_line_vectors) by TT
+// displacements k0 + i, NV TT accumulators, per channel NV aligned left loads and
+// NV TT unaligned right loads (vmovaps, vfmadd231ps with a memory operand: on avx2 TT = 7, NV = 2 is 14
 // accumulators + 2 left vectors, all 16 registers). Its results go out from the
 // registers: to the planes (out + i plane + h N, times scale, streamed or plain)
 // where the caller found every lane of the tile inside the row (`out` set), else
@@ -328,7 +335,7 @@ void fwd_line_tile(const sv::compute_t<E>* ls, int64_t lp, const sv::compute_t<E
   using R = typename V::R;
   using Io = sv::Io<E>;
   constexpr int N = V::N;
-  constexpr int NV = static_cast<int>(line_vectors<E>());
+  constexpr int NV = static_cast<int>(fwd_line_vectors<E>());
   R acc[TT][NV];
 #pragma GCC unroll 8
   for (int i = 0; i < TT; ++i)
@@ -382,7 +389,7 @@ using FwdLineTileFn = void (*)(const sv::compute_t<E>*, int64_t, const sv::compu
 // Displacements per line tile: Tune::fwd_line_acc accumulators over NV vectors.
 template <class E>
 constexpr int line_tile_max() {
-  return static_cast<int>(max64(1, Tune::fwd_line_acc / line_vectors<E>()));
+  return static_cast<int>(max64(1, Tune::fwd_line_acc / fwd_line_vectors<E>()));
 }
 
 template <class E, int TT, bool MASK>
@@ -423,6 +430,8 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   const bool direct = narrow_band(D);
   // x vectors per output line (see the x loops)
   constexpr int64_t NV = line_vectors<E>(), P = NV * N;
+  // x vectors per line tile (NVL, PL columns)
+  constexpr int64_t NVL = fwd_line_vectors<E>(), PL = NVL * N;
   // Direct bands on paths with line tiles: tiles of TT displacements by one line.
   const bool lines = direct && Tune::fwd_lines;
   const int64_t tmin = direct ? 0 : -(N - 1), nd = direct ? D : D + N - 1;
@@ -434,7 +443,7 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
   const FwdLineTileFn<E> line_tile = lines ? pick_line_tile<E, false>(TT) : nullptr;
   const FwdLineTileFn<E> line_tile_masked = lines ? pick_line_tile<E, true>(TT) : nullptr;
   // Columns staged per class: x vectors, or whole lines for the line tiles.
-  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, lines ? P : N);
+  const int64_t xn_max = ceil_div(W, S), xp_max = round_up(xn_max, lines ? PL : N);
   // Right copy: j' in [jlo, jhi) = [-(tmin + nt - 1), xp + N - 1).
   const int64_t jlo = -(tmin + nt - 1);
   const int64_t lp = odd_pitch<T>(xp_max, N), rp = odd_pitch<T>(xp_max + N - 1 - jlo, N);
@@ -455,7 +464,7 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
     zero_rows(p.out, s, s.G * DA, b, g * DA, g * DA + kp, y);
     zero_rows(p.out, s, s.G * DA, b, g * DA + kp + D, (g + 1) * DA, y);
     for (int64_t r = 0; r < S && r < W; ++r) {
-      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N), Xs = lines ? round_up(Xn, P) : Xp;
+      const int64_t Xn = ceil_div(W - r, S), Xp = round_up(Xn, N), Xs = lines ? round_up(Xn, PL) : Xp;
       const int64_t jb = r - live.min_disp;  // right position of class column j' = 0
       for (int64_t c = 0; c < cg; ++c) {
         if (r == 0 && c + Tune::stage_prefetch < cg) {
@@ -532,15 +541,15 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
         for (int64_t it = 0; it < ntiles; ++it) {
           const int64_t k0 = it * TT, nk = min64(TT, D - k0);
           E* const prow = row0 + k0 * plane;
-          for (int64_t x0 = 0; x0 < Xp; x0 += P) {
-            const int nv = static_cast<int>(min64(NV, (Xp - x0) / N));
-            const int nx_last = static_cast<int>(min64(N, Xn - (x0 + (NV - 1) * N)));
-            // Lanes [0, N) of vectors 0 and NV - 1 pair on the row for k in [kf0, kf1).
-            const int64_t kf0 = x0 + P - e0, kf1 = x0 - a0 + 1;
-            const bool whole = S == 1 && nv == NV && nx_last == N &&
+          for (int64_t x0 = 0; x0 < Xp; x0 += PL) {
+            const int nv = static_cast<int>(min64(NVL, (Xp - x0) / N));
+            const int nx_last = static_cast<int>(min64(N, Xn - (x0 + (NVL - 1) * N)));
+            // Lanes [0, N) of vectors 0 and NVL - 1 pair on the row for k in [kf0, kf1).
+            const int64_t kf0 = x0 + PL - e0, kf1 = x0 - a0 + 1;
+            const bool whole = S == 1 && nv == NVL && nx_last == N &&
                                (!stream_out || (planes_aligned && line_aligned));
             // Skip a tile whose right columns j' = x0 + l - k all lie off the row.
-            const int64_t jfirst = jb + S * (x0 - (k0 + nk - 1)), jlast = jb + S * (x0 + P - 1 - k0);
+            const int64_t jfirst = jb + S * (x0 - (k0 + nk - 1)), jlast = jb + S * (x0 + PL - 1 - k0);
             const bool none = jlast < 0 || jfirst >= W;
             if (!none && whole) {  // masked at the band ends only where some lane is off the row
               (k0 >= kf0 && k0 + nk <= kf1 ? line_tile : line_tile_masked)(
@@ -559,7 +568,7 @@ void forward(const Shape& s, const Pointers<E>& p, int64_t begin, int64_t end) {
                 const int a = static_cast<int>(clamp64(a0 + k - xh, 0, nx));
                 const int e = static_cast<int>(clamp64(e0 + k - xh, a, nx));
                 const typename V::R v =
-                    !none && a < e ? V::keep(V::mul(V::load(SB + (i * NV + h) * N), scale), a, e) : V::zero();
+                    !none && a < e ? V::keep(V::mul(V::load(SB + (i * NVL + h) * N), scale), a, e) : V::zero();
                 store_lanes(prow + i * plane, r + S * xh, S, v, nx, stream_out);
               }
             }

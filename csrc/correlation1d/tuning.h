@@ -41,6 +41,7 @@ struct Tuning {
   static constexpr int64_t stream_bytes = 0;
   static constexpr int64_t stream_fwd_min_planes = 1;
   static constexpr bool stream_fwd_lines = true;  // (the line tiles' volume, if fwd_lines)
+  static constexpr int64_t fwd_line_vectors_max = 64;  // (a whole line)
   static constexpr bool stream_bwd = true;
   static constexpr bool stream_bwd_lines = true;  // (backward_lines' gradients, if stream_bwd)
 };
@@ -88,6 +89,10 @@ struct Tuning<::edgestereo::Isa::avx2> {
   // 16 channels a group (GwcNet's shape, 20 groups) 5.0-5.9 -> 4.7-5.2
   // (bench/correlation_timing.cpp, 5 interleaved rounds; the commit adding it).
   static constexpr bool stream_fwd_lines = false;
+  // Line tiles of 2 vectors for the 16-bit types too (half a line: 16-byte stores,
+  // fine stored plain), TT = 7 as float's instead of 4 vectors by TT = 3 (16 loads per
+  // 12 FMAs against 16 per 14).
+  static constexpr int64_t fwd_line_vectors_max = 2;
   static constexpr bool stream_bwd = true;
   // backward_lines' gradients (bands up to bwd_lines_max_d) are stored plain, a
   // channel block's rows written along the whole row before the next block's:
@@ -115,6 +120,7 @@ struct Tuning<::edgestereo::Isa::avx512> {
   static constexpr int64_t stream_bytes = 0;
   static constexpr int64_t stream_fwd_min_planes = 1;
   static constexpr bool stream_fwd_lines = true;  // (the line tiles' volume, if fwd_lines)
+  static constexpr int64_t fwd_line_vectors_max = 64;  // (a whole line)
   static constexpr bool stream_bwd = true;
   static constexpr bool stream_bwd_lines = true;  // (backward_lines' gradients, if stream_bwd)
 };
