@@ -350,7 +350,7 @@ class VolumeLoss(nn.Module):
         g = torch.where(v, g, torch.zeros_like(g))  # never an index from a pixel without ground truth
         lo = g.floor()
         frac = g - lo
-        lo_i = lo.long().clamp(0, d - 1)
+        lo_i = lo.long()  # in [0, D - 1]: g is, on every pixel, after the where above
         hi_i = (lo_i + 1).clamp_max(d - 1)
         logp = F.log_softmax(self.temperature * volume, dim=1)
         ce = -((1 - frac) * logp.gather(1, lo_i) + frac * logp.gather(1, hi_i))

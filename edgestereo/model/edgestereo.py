@@ -77,7 +77,9 @@ def preset_config(name: str, **overrides) -> dict:
     """The keyword arguments of preset ``name`` (:data:`PRESETS`: "tiny", "small"), with ``overrides``."""
     if name not in PRESETS:
         raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {name!r}")
-    unknown = set(overrides) - set(PRESETS[name]) - {"ops", "embed_edge", "stem", "input_norm", "head_relu", "corr_norm", "coarse_prior"}
+    import inspect
+
+    unknown = set(overrides) - set(inspect.signature(EdgeStereo.__init__).parameters) - {"self"}
     if unknown:
         raise TypeError(f"{name}_config: unknown argument(s) {sorted(unknown)}")
     return {**PRESETS[name], **overrides}
@@ -375,9 +377,7 @@ class EdgeStereo(nn.Module):
         feats = self.stem(torch.cat([self._prepare(left), self._prepare(right)]))  # [2B, C, Hp/2, Wp/2]
         out, conv_edge = self._edge_outputs(feats[: left.shape[0]], h, w)
         prior = self.config["coarse_prior"]
-        hybrid = self.matching(feats, conv_edge, return_volume=return_volume or prior)
-        if return_volume or prior:
-            hybrid, volume = hybrid
+        hybrid, volume = self.matching(feats, conv_edge, return_volume=True)
         if return_volume:
             out["cost_volume"] = _crop(volume, h, w, 2)
         disp = self.decoder(self.encoder(hybrid))

@@ -88,7 +88,8 @@ class MatchingModule(nn.Module):
     def forward(self, conv1_3, conv_edge=None, return_volume: bool = False):
         trans = self.conv_trans(conv1_3)
         corr = self._volume(trans)
-        pooled = self.pool_corr(torch.cat([trans[: corr.shape[0]], corr], dim=1))
+        trans_a = trans[: trans.shape[0] // 2]  # the left images' features
+        pooled = self.pool_corr(torch.cat([trans_a, corr], dim=1))
         if self.use_edge:
             hybrid = self.hybrid_feature(pooled, self.conv_edge_trans(conv_edge))
         else:
